@@ -1,0 +1,162 @@
+"""The instruction-learning gymnasium env: robot + gait + method + k_b + reward mix.
+
+Observation (Eq. 4), float32, SI units, no normalisation: body quaternion (x, y, z, w), body-frame
+angular velocity (rad/s), body-frame linear velocity (m/s), joint angles (rad, paper frame), joint
+velocities (rad/s) = 34 values; the "-RO" methods append theta_ref (rad) (Eq. 5) = 46.
+Action: the actor output a_nn in [-1, 1]^12 (clipped). Episodes start standing in the zero pose;
+they terminate when |pitch| or |roll| exceeds 10 deg (or on a numerical blow-up, flagged in
+info["failure"]) and truncate at 1000 steps.
+"""
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pybullet as p
+
+from repro.action import ActionPath, feedback_gain, get_method
+from repro.errors import ReproError
+from repro.feedforward import angle_to_action, load_gait
+from repro.rewards import RewardInputs, load_mix
+from repro.robots import CONTROL_DT_S, load_robot
+from repro.sim import Simulation
+
+FALL_DEG = 10.0
+MAX_EPISODE_STEPS = 1000
+# Beyond these the simulation has blown up; no gait of either robot comes near them.
+MAX_JOINT_SPEED_RAD_S = 100.0
+MAX_BASE_SPEED_M_S = 20.0
+
+
+def heading_frame(vector_world: np.ndarray, yaw: float) -> np.ndarray:
+    """World vector -> (forward, lateral, vertical) along the body's yaw heading."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    x, y, z = vector_world
+    return np.array([c * x + s * y, -s * x + c * y, z])
+
+
+class InstructionEnv(gym.Env):
+    """a = a_ff + k_b a_fb on a PyBullet legged robot (or a = a_fb for imitation learning)."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        gait: str,
+        method: str = "INL",
+        k_b: float | list[float] = 0.5,
+        reward: str | None = None,
+        period_scale: float = 1.0,
+        amplitude_scale: float = 1.0,
+        fixed_base: bool = False,
+        max_steps: int = MAX_EPISODE_STEPS,
+        robot: str | None = None,
+    ) -> None:
+        self.gait = load_gait(gait)
+        if robot is not None and robot != self.gait.robot:
+            raise ReproError(f"gait '{gait}' is for robot '{self.gait.robot}', not '{robot}'")
+        self.robot = load_robot(self.gait.robot)
+        self.method = get_method(method)
+        self.reward_mix = load_mix(reward or self.gait.reward)
+        if period_scale <= 0.0 or amplitude_scale < 0.0:
+            raise ReproError(f"period_scale must be > 0 and amplitude_scale >= 0, got {period_scale}, {amplitude_scale}")
+        self.period_scale = period_scale
+        self.amplitude_scale = amplitude_scale
+        self.max_steps = max_steps
+        n = self.robot.n_joints
+        k_b_joint = feedback_gain(self.method, k_b, n)
+        if self.method.uses_feedforward:
+            k_b_joint = k_b_joint * self.gait.feedback_weights
+        self.actions = ActionPath(self.method, k_b_joint, self.robot.lower_rad, self.robot.upper_rad)
+        self.sim = Simulation(self.robot, fixed_base=fixed_base)
+        obs_size = 10 + 2 * n + (n if self.method.reference_in_observation else 0)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_size,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)
+        self.steps = 0
+
+    def _reference(self, step: int) -> np.ndarray:
+        return self.gait.reference(step * CONTROL_DT_S, self.period_scale, self.amplitude_scale)
+
+    def _observe(self, theta_ref: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
+        state = self.sim.state()
+        rotation = np.array(p.getMatrixFromQuaternion(state.base_quat)).reshape(3, 3)
+        omega_body = rotation.T @ state.base_ang_vel_world
+        v_body = rotation.T @ state.base_lin_vel_world
+        parts = [state.base_quat, omega_body, v_body, state.theta, state.theta_dot]
+        if self.method.reference_in_observation:
+            parts.append(theta_ref)
+        obs = np.concatenate(parts).astype(np.float32)
+        rpy_deg = np.degrees(p.getEulerFromQuaternion(state.base_quat))
+        feet_z, feet_contact = self.sim.feet()
+        info = {
+            "theta": state.theta,
+            "theta_dot": state.theta_dot,
+            "theta_ref": theta_ref,
+            "rpy_deg": rpy_deg,
+            "v_body": v_body,
+            "v_heading": heading_frame(state.base_lin_vel_world, np.radians(rpy_deg[2])),
+            "base_pos": state.base_pos,
+            "feet_z": feet_z,
+            "feet_contact": feet_contact,
+        }
+        return obs, info
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        """Standing zero pose, filter state and gait phase at 0; the start is deterministic."""
+        super().reset(seed=seed)
+        self.sim.reset()
+        self.actions.reset()
+        self.steps = 0
+        return self._observe(self._reference(0))
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        theta_ref_now = self._reference(self.steps)
+        a_ff = angle_to_action(theta_ref_now, self.robot.lower_rad, self.robot.upper_rad)
+        a, theta_cmd = self.actions.step(np.asarray(action, dtype=float), a_ff)
+        self.sim.step(theta_cmd)
+        self.steps += 1
+        obs, info = self._observe(self._reference(self.steps))
+        failure = self._failure(obs, info)
+        fallen = failure is not None or bool(np.any(np.abs(info["rpy_deg"][:2]) > FALL_DEG))
+        reward, terms = self.reward_mix(
+            RewardInputs(
+                theta_deg=np.degrees(info["theta"]),
+                theta_ref_deg=np.degrees(info["theta_ref"]),
+                rpy_deg=info["rpy_deg"],
+                v_heading=info["v_heading"],
+                sync_pairs=self.robot.sync_pairs,
+                fallen=fallen,
+            )
+        )
+        if failure is not None:
+            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
+            reward = 0.0
+        info.update(terms, a_ff=a_ff, a_fb=self.actions.a_fb.copy(), a=a, theta_cmd=theta_cmd,
+                    torque=self.sim.torque.copy(), failure=failure)
+        truncated = not fallen and self.steps >= self.max_steps
+        return obs, float(reward), fallen, truncated, info
+
+    @staticmethod
+    def _failure(obs: np.ndarray, info: dict[str, Any]) -> str | None:
+        """A numerical blow-up ends the episode with a reason instead of a garbage curve."""
+        if not np.all(np.isfinite(obs)):
+            return "non-finite observation"
+        if np.max(np.abs(info["theta_dot"])) > MAX_JOINT_SPEED_RAD_S:
+            return f"joint speed beyond {MAX_JOINT_SPEED_RAD_S} rad/s"
+        if np.linalg.norm(info["v_body"]) > MAX_BASE_SPEED_M_S:
+            return f"base speed beyond {MAX_BASE_SPEED_M_S} m/s"
+        return None
+
+    def close(self) -> None:
+        self.sim.close()
+
+
+def _make_for(robot: str):
+    def make(gait: str | None = None, **kwargs: Any) -> InstructionEnv:
+        return InstructionEnv(gait=gait or f"{robot}_stepping", robot=robot, **kwargs)
+
+    return make
+
+
+gym.register("repro/A1-v0", entry_point=_make_for("a1"))
+gym.register("repro/Biped-v0", entry_point=_make_for("biped"))

@@ -1,0 +1,106 @@
+"""Reward terms of the paper (Section IV.D) and the named mixes of Table I (repro/data/rewards.toml).
+
+Angles enter in degrees where the paper says so; velocities in m/s in the robot's heading frame
+(forward = along the body's yaw heading, lateral = left, vertical = world up).
+"""
+
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Callable
+
+import numpy as np
+
+from repro import paths
+from repro.errors import ReproError
+from repro.tomlfile import closest, expect_number, read_toml
+
+REWARDS_FILE = paths.DATA_DIR / "rewards.toml"
+
+
+@dataclass(frozen=True)
+class RewardInputs:
+    """What the terms read after one control step."""
+
+    theta_deg: np.ndarray
+    theta_ref_deg: np.ndarray
+    rpy_deg: np.ndarray  # roll, pitch, yaw
+    v_heading: np.ndarray  # forward, lateral, vertical (m/s)
+    sync_pairs: tuple[tuple[int, int], ...]
+    fallen: bool
+
+
+def mimic(x: RewardInputs) -> float:
+    return 1.2 - 0.02 * float(np.abs(x.theta_deg - x.theta_ref_deg).sum())
+
+
+def alive(x: RewardInputs) -> float:
+    return 0.0 if x.fallen else 1.0
+
+
+def balance(x: RewardInputs) -> float:
+    return -0.1 * float(np.abs(x.rpy_deg).sum())
+
+
+def velocity_step(x: RewardInputs) -> float:
+    forward, lateral, vertical = x.v_heading
+    return -abs(forward) - abs(lateral) - abs(vertical)
+
+
+def velocity_walk(x: RewardInputs) -> float:
+    forward, lateral, vertical = x.v_heading
+    return forward - abs(lateral) - abs(vertical)
+
+
+def velocity_jump(x: RewardInputs) -> float:
+    forward, lateral, vertical = x.v_heading
+    return forward - abs(lateral) + abs(vertical)
+
+
+def sync(x: RewardInputs) -> float:
+    return -0.05 * float(sum(abs(x.theta_deg[left] - x.theta_deg[right]) for left, right in x.sync_pairs))
+
+
+TERMS: dict[str, Callable[[RewardInputs], float]] = {
+    f.__name__: f for f in (mimic, alive, balance, velocity_step, velocity_walk, velocity_jump, sync)
+}
+
+
+@dataclass(frozen=True)
+class RewardMix:
+    """A named weighted sum of terms."""
+
+    name: str
+    weights: tuple[tuple[str, float], ...]
+
+    def __call__(self, x: RewardInputs) -> tuple[float, dict[str, float]]:
+        """Total reward and each term's (unweighted) value, keyed 'r_<term>'."""
+        terms = {f"r_{name}": TERMS[name](x) for name, _ in self.weights}
+        total = sum(weight * terms[f"r_{name}"] for name, weight in self.weights)
+        return total, terms
+
+
+@lru_cache(maxsize=1)
+def _mixes() -> dict[str, RewardMix]:
+    raw = read_toml(REWARDS_FILE)
+    mixes = {}
+    for name, table in raw.items():
+        where = f"{REWARDS_FILE}: [{name}]"
+        if not isinstance(table, dict) or not table:
+            raise ReproError(f"{where}: a mix must be a non-empty table of term = weight")
+        for term, weight in table.items():
+            if term not in TERMS:
+                raise ReproError(f"{where}: unknown term '{term}'{closest(term, TERMS)}; terms: {', '.join(TERMS)}")
+            expect_number(where, term, weight)
+        mixes[name] = RewardMix(name, tuple((term, float(w)) for term, w in table.items()))
+    return mixes
+
+
+def mix_names() -> list[str]:
+    return sorted(_mixes())
+
+
+def load_mix(name: str) -> RewardMix:
+    mixes = _mixes()
+    if name not in mixes:
+        raise ReproError(f"unknown reward mix '{name}'{closest(name, mixes)}; mixes: {', '.join(sorted(mixes))}")
+    return mixes[name]
