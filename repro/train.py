@@ -1,0 +1,240 @@
+"""Train one run: stable-baselines3 PPO with the paper's settings, resumable, curve as CSV.
+
+Every PPO iteration (one rollout of `buffer_size` samples, then `n_epochs` of minibatch updates)
+appends one row to curve.csv: timesteps, the mean/std reward and mean length of the episodes that
+ended during that rollout, failures (episodes ended by a numerical blow-up), wall seconds and
+steps/s. Checkpoints (model with optimizer state + the curve length they belong to) are written
+atomically so that the gap between two never exceeds `checkpoint_every` steps; a resumed run rolls
+curve.csv back to its checkpoint and continues the same curve.
+"""
+
+import csv
+import io
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from repro.cache import atomic_write_bytes, atomic_write_json, atomic_write_text
+from repro.env import InstructionEnv
+from repro.errors import ReproError
+
+CURVE_COLUMNS = ("timesteps", "ep_rew_mean", "ep_rew_std", "ep_len_mean", "episodes", "failures", "wall_s", "steps_per_s")
+ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "silu": torch.nn.SiLU, "elu": torch.nn.ELU}
+
+
+class TrainingDiverged(ReproError):
+    """Non-finite network weights or losses: the run stops and says so in its metadata."""
+
+
+def make_env(config: Any) -> DummyVecEnv:
+    """`n_envs` envs in this process: one batched policy call serves them all (the speed lever)."""
+
+    def one() -> Monitor:
+        return Monitor(InstructionEnv(gait=config.gait, method=config.method, k_b=config.k_b, reward=config.reward))
+
+    return DummyVecEnv([one for _ in range(int(config.ppo["n_envs"]))])
+
+
+def build_model(config: Any, env: DummyVecEnv, tb_dir: Path) -> PPO:
+    """The paper's PPO (Section IV.C); settings come from config.ppo (repro/data/ppo.toml + spec)."""
+    ppo = config.ppo
+    n_envs = int(ppo["n_envs"])
+    if ppo["buffer_size"] % n_envs:
+        raise ReproError(f"ppo.buffer_size = {ppo['buffer_size']} must be a multiple of ppo.n_envs = {n_envs}")
+    if ppo["lr_schedule"] not in ("constant", "linear"):
+        raise ReproError(f"ppo.lr_schedule = {ppo['lr_schedule']!r}; allowed: constant, linear")
+    if ppo["normalize_observations"]:
+        raise ReproError("ppo.normalize_observations = true is not supported yet; observations are SI units")
+    lr = float(ppo["learning_rate"])
+    schedule = (lambda remaining: lr * remaining) if ppo["lr_schedule"] == "linear" else lr
+    return PPO(
+        "MlpPolicy",
+        env,
+        learning_rate=schedule,
+        n_steps=int(ppo["buffer_size"]) // n_envs,
+        batch_size=int(ppo["batch_size"]),
+        n_epochs=int(ppo["n_epochs"]),
+        gamma=float(ppo["gamma"]),
+        gae_lambda=float(ppo["gae_lambda"]),
+        clip_range=float(ppo["clip_range"]),
+        ent_coef=float(ppo["ent_coef"]),
+        vf_coef=float(ppo["vf_coef"]),
+        max_grad_norm=float(ppo["max_grad_norm"]),
+        policy_kwargs={
+            "net_arch": {"pi": list(ppo["actor_hidden"]), "vf": list(ppo["critic_hidden"])},
+            "activation_fn": ACTIVATIONS[ppo["activation"]],
+            "log_std_init": float(ppo["log_std_init"]),
+        },
+        tensorboard_log=str(tb_dir),
+        seed=int(config.seed),
+        device="cpu",
+        verbose=0,
+    )
+
+
+def read_curve(path: Path) -> list[dict[str, str]]:
+    """Rows of a curve.csv (empty if absent)."""
+    if not path.exists():
+        return []
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def _curve_text(rows: list[dict[str, Any]]) -> str:
+    out = io.StringIO()
+    writer = csv.DictWriter(out, fieldnames=CURVE_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    return out.getvalue()
+
+
+class _CurveAndCheckpoints(BaseCallback):
+    """Collects episode stats during a rollout; after each update writes a row and maybe a checkpoint."""
+
+    def __init__(self, run_dir: Path, config: Any, rows: list[dict[str, Any]], wall_before: float) -> None:
+        super().__init__()
+        self.run_dir = run_dir
+        self.config = config
+        self.rows = rows
+        self.wall_before = wall_before
+        self.started = time.monotonic()
+        self.last_row_time = self.started
+        self.last_row_steps = int(rows[-1]["timesteps"]) if rows else 0
+        self.last_ckpt_steps = self.last_row_steps
+        self.returns: list[float] = []
+        self.lengths: list[int] = []
+        self.failures = 0
+        self.pending = False
+
+    def _on_step(self) -> bool:
+        for info in self.locals["infos"]:
+            episode = info.get("episode")
+            if episode is not None:
+                self.returns.append(float(episode["r"]))
+                self.lengths.append(int(episode["l"]))
+                self.failures += info.get("failure") is not None
+        return True
+
+    def _on_rollout_end(self) -> None:
+        self.pending = True
+
+    def _on_rollout_start(self) -> None:
+        if self.pending:  # the previous rollout's update has just finished
+            self.finish_iteration()
+
+    def finish_iteration(self) -> None:
+        """Write the row of the iteration just trained; checkpoint if the next would exceed the gap."""
+        self.pending = False
+        _check_finite(self.model)
+        now = time.monotonic()
+        steps = int(self.model.num_timesteps)
+        have = bool(self.returns)
+        self.rows.append({
+            "timesteps": steps,
+            "ep_rew_mean": float(np.mean(self.returns)) if have else math.nan,
+            "ep_rew_std": float(np.std(self.returns)) if have else math.nan,
+            "ep_len_mean": float(np.mean(self.lengths)) if have else math.nan,
+            "episodes": len(self.returns),
+            "failures": self.failures,
+            "wall_s": round(self.wall_before + now - self.started, 3),
+            "steps_per_s": round((steps - self.last_row_steps) / max(now - self.last_row_time, 1e-9), 1),
+        })
+        self.returns, self.lengths, self.failures = [], [], 0
+        self.last_row_steps, self.last_row_time = steps, now
+        buffer = int(self.config.ppo["buffer_size"])
+        last = steps >= int(self.config.steps)
+        if last or steps + buffer - self.last_ckpt_steps > int(self.config.checkpoint_every):
+            save_checkpoint(self.run_dir, self.model, self.rows)
+            self.last_ckpt_steps = steps
+        else:
+            atomic_write_text(self.run_dir / "curve.csv", _curve_text(self.rows))
+        atomic_write_json(self.run_dir / "progress.json", {
+            "timesteps": steps, "total": int(self.config.steps),
+            "steps_per_s": self.rows[-1]["steps_per_s"], "time": time.time(),
+        })
+
+
+def _check_finite(model: PPO) -> None:
+    for name, tensor in model.policy.state_dict().items():
+        if not torch.isfinite(tensor).all():
+            raise TrainingDiverged(f"training diverged: non-finite values in network parameter '{name}'")
+
+
+def save_checkpoint(run_dir: Path, model: PPO, rows: list[dict[str, Any]]) -> None:
+    """Model file first, then the pointer that names it; a crash between leaves the old pair valid."""
+    ckpt = run_dir / "ckpt"
+    ckpt.mkdir(exist_ok=True)
+    steps = int(model.num_timesteps)
+    buffer = io.BytesIO()
+    model.save(buffer)
+    atomic_write_bytes(ckpt / f"model_{steps}.zip", buffer.getvalue())
+    atomic_write_text(run_dir / "curve.csv", _curve_text(rows))
+    atomic_write_json(ckpt / "state.json", {"timesteps": steps, "rows": len(rows), "model": f"model_{steps}.zip"})
+    for old in ckpt.glob("model_*.zip"):
+        if old.name != f"model_{steps}.zip":
+            old.unlink()
+
+
+def _resume(run_dir: Path, env: DummyVecEnv) -> tuple[PPO | None, list[dict[str, Any]], str]:
+    """Load the last checkpoint and the curve rows it belongs to; later rows are rolled back."""
+    state_path = run_dir / "ckpt" / "state.json"
+    rows = read_curve(run_dir / "curve.csv")
+    if not state_path.exists():
+        return None, [], "fresh start" if not rows else f"no checkpoint: discarded {len(rows)} curve rows"
+    state = json.loads(state_path.read_text())
+    model = PPO.load(run_dir / "ckpt" / state["model"], env=env, device="cpu")
+    kept = [r for r in rows if int(r["timesteps"]) <= state["timesteps"]]
+    if len(kept) != state["rows"]:
+        raise ReproError(
+            f"{run_dir}: curve.csv has {len(kept)} rows up to the checkpoint at {state['timesteps']} steps, "
+            f"expected {state['rows']}; delete the run with `repro clean` and rerun it"
+        )
+    note = f"resumed from checkpoint at {state['timesteps']} steps"
+    if len(rows) > len(kept):
+        note += f" (rolled back {len(rows) - len(kept)} curve rows written after it)"
+    return model, kept, note
+
+
+def train(config: Any, run_dir: Path) -> str:
+    """Train `config` into `run_dir` (resuming if possible); returns a one-line note on how it started."""
+    torch.set_num_threads(1)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    env = make_env(config)
+    try:
+        model, rows, note = _resume(run_dir, env)
+        if model is None:
+            model = build_model(config, env, run_dir / "tb")
+        else:
+            model.tensorboard_log = str(run_dir / "tb")
+        wall_before = float(rows[-1]["wall_s"]) if rows else 0.0
+        callback = _CurveAndCheckpoints(run_dir, config, rows, wall_before)
+        remaining = int(config.steps) - int(model.num_timesteps)
+        if remaining > 0:
+            model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=False, tb_log_name="ppo")
+            if callback.pending:
+                callback.finish_iteration()
+        save_policy(model, run_dir / "policy.zip")
+        return note
+    finally:
+        env.close()
+
+
+def save_policy(model: PPO, path: Path) -> None:
+    """The final policy without optimizer moments (a third of the size); still loads with PPO.load."""
+    full_optimizer = model.policy.optimizer
+    model.policy.optimizer = type(full_optimizer)(model.policy.parameters(), **full_optimizer.defaults)
+    try:
+        buffer = io.BytesIO()
+        model.save(buffer)
+        atomic_write_bytes(path, buffer.getvalue())
+    finally:
+        model.policy.optimizer = full_optimizer

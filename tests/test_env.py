@@ -1,0 +1,135 @@
+"""The gymnasium env: API, equations seen from outside through `info`, falls, standing, determinism."""
+
+import gymnasium as gym
+import numpy as np
+import pybullet as p
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import repro.env  # noqa: F401  (registers the ids)
+from repro.env import InstructionEnv
+from repro.feedforward import action_to_angle, angle_to_action
+
+METHODS = ["IML", "IML-RO", "INL", "INL-RO"]
+
+
+@pytest.mark.parametrize("env_id", ["repro/A1-v0", "repro/Biped-v0"])
+@pytest.mark.parametrize("method", METHODS)
+def test_check_env_and_observation_size(env_id, method):
+    env = gym.make(env_id, method=method)
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, _ = env.reset(seed=3)
+    assert obs.shape == ((46,) if method.endswith("-RO") else (34,))  # Eq. (4) 34, Eq. (5) + 12
+    env.close()
+
+
+def test_info_reproduces_eqs_7_8_and_the_mimic_reward():
+    env = InstructionEnv("a1_stepping", method="INL", k_b=0.5)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    a_fb = np.zeros(12)
+    robot = env.robot
+    for _ in range(20):
+        a_nn = rng.uniform(-1, 1, 12)
+        _, reward, _, _, info = env.step(a_nn)
+        a_fb = 0.9 * a_fb + 0.1 * a_nn
+        assert info["a_fb"] == pytest.approx(a_fb)
+        assert info["a"] == pytest.approx(np.clip(info["a_ff"] + 0.5 * a_fb, -1, 1))
+        assert info["theta_cmd"] == pytest.approx(action_to_angle(info["a"], robot.lower_rad, robot.upper_rad))
+        r_m = 1.2 - 0.02 * np.abs(np.degrees(info["theta"] - info["theta_ref"])).sum()
+        assert info["r_mimic"] == pytest.approx(r_m)
+        parts = info["r_mimic"] + info["r_alive"] + info["r_balance"] + info["r_velocity_step"]
+        assert reward == pytest.approx(parts)
+    env.close()
+
+
+def test_imitation_feedforward_enters_only_the_observation():
+    env = InstructionEnv("a1_stepping", method="IML-RO")
+    obs, info = env.reset(seed=0)
+    for _ in range(15):
+        commanded_ref = info["theta_ref"]  # the step acts on the reference of the current time
+        obs, _, _, _, info = env.step(np.zeros(12))
+        assert info["a"] == pytest.approx(np.zeros(12))  # a = a_fb: no a_ff in the action
+        assert obs[-12:] == pytest.approx(info["theta_ref"].astype(np.float32))  # Eq. (5), next time
+        a_ff = angle_to_action(commanded_ref, env.robot.lower_rad, env.robot.upper_rad)
+        assert np.abs(info["a_ff"] - a_ff).max() < 1e-12
+    env.close()
+
+
+@pytest.mark.parametrize("gait", ["a1_stand", "biped_stand"])
+def test_robot_stands_for_two_seconds_on_a_constant_feedforward(gait):
+    env = InstructionEnv(gait, method="INL", k_b=0.5)
+    env.reset(seed=0)
+    start_z = env.sim.state().base_pos[2]
+    for _ in range(200):  # 2 s at 100 Hz, zero feedback
+        _, _, terminated, truncated, info = env.step(np.zeros(12))
+        assert not terminated and not truncated
+    assert np.abs(info["rpy_deg"][:2]).max() < 1.0
+    assert abs(info["base_pos"][2] - start_z) < 0.01
+    assert info["feet_contact"].all()
+    assert np.abs(info["theta"]).max() < np.radians(1.0)
+    env.close()
+
+
+@pytest.mark.parametrize("tilt_deg,falls", [(9.0, False), (11.0, True)])
+def test_tilt_past_ten_degrees_terminates(tilt_deg, falls):
+    env = InstructionEnv("a1_stand", method="INL", k_b=0.0)
+    env.reset(seed=0)
+    sim = env.sim
+    pos = sim.state().base_pos
+    quat = p.getQuaternionFromEuler([np.radians(tilt_deg), 0.0, 0.0])
+    p.resetBasePositionAndOrientation(sim.robot_id, pos + [0, 0, 0.05], quat, physicsClientId=sim.client)
+    _, _, terminated, truncated, info = env.step(np.zeros(12))
+    assert terminated is falls and not truncated
+    assert info["r_alive"] == (0.0 if falls else 1.0)
+    env.close()
+
+
+def test_episode_truncates_at_1000_steps():
+    env = InstructionEnv("biped_stand", method="INL", k_b=0.0)
+    env.reset(seed=0)
+    for step in range(1, 1001):
+        _, _, terminated, truncated, _ = env.step(np.zeros(12))
+        assert not terminated
+        assert truncated is (step == 1000)
+    env.close()
+
+
+@pytest.mark.parametrize("gait,method", [("a1_stepping", "INL"), ("biped_stepping", "IML-RO")])
+def test_same_seed_same_trajectory_bit_for_bit(gait, method):
+    actions = np.random.default_rng(1).uniform(-1, 1, (150, 12))
+
+    def rollout(env: InstructionEnv) -> np.ndarray:
+        obs = [env.reset(seed=7)[0]]
+        for a in actions:
+            o, _, terminated, truncated, _ = env.step(a)
+            obs.append(o)
+            if terminated or truncated:
+                obs.append(env.reset(seed=7)[0])
+        return np.array(obs)
+
+    first = InstructionEnv(gait, method=method)
+    a = rollout(first)
+    b = rollout(first)  # same env again: reset restores the start state exactly
+    second = InstructionEnv(gait, method=method)
+    c = rollout(second)
+    assert np.array_equal(a, b) and np.array_equal(a, c)
+    first.close()
+    second.close()
+
+
+def test_feedforward_alone_steps_in_place_on_the_ground():
+    """Stepping with zero feedback: feet alternate (A1 diagonal pairs) without falling for 3 s."""
+    env = InstructionEnv("a1_stepping", method="INL", k_b=0.5)
+    env.reset(seed=0)
+    contacts = []
+    for _ in range(300):
+        _, _, terminated, _, info = env.step(np.zeros(12))
+        assert not terminated
+        contacts.append(info["feet_contact"])
+    contacts = np.array(contacts[60:])  # FR, FL, RR, RL
+    lifted = ~contacts
+    assert lifted[:, 0].mean() > 0.2 and lifted[:, 1].mean() > 0.2
+    assert not np.any(lifted[:, 0] & lifted[:, 1])  # FR and FL never both in the air
+    assert np.corrcoef(lifted[:, 0], lifted[:, 3])[0, 1] > 0.4  # FR with RL (0.51 measured)
+    env.close()
