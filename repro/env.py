@@ -3,7 +3,8 @@
 Observation (Eq. 4), float32, SI units, no normalisation: body quaternion (x, y, z, w), body-frame
 angular velocity (rad/s), body-frame linear velocity (m/s), joint angles (rad, paper frame), joint
 velocities (rad/s) = 34 values; the "-RO" methods append theta_ref (rad) (Eq. 5) = 46.
-Action: the actor output a_nn in [-1, 1]^12 (clipped). Episodes start standing in the zero pose;
+Action: the actor output a_nn in [-1, 1]^12 (clipped). Episodes start at rest in the gait's first
+reference pose (the zero pose for most gaits; the bound's crouch), feet on the ground;
 they terminate when |pitch| or |roll| exceeds 10 deg (or on a numerical blow-up, flagged in
 info["failure"]) and truncate at 1000 steps.
 """
@@ -68,7 +69,7 @@ class InstructionEnv(gym.Env):
         if self.method.uses_feedforward:
             k_b_joint = k_b_joint * self.gait.feedback_weights
         self.actions = ActionPath(self.method, k_b_joint, self.robot.lower_rad, self.robot.upper_rad)
-        self.sim = Simulation(self.robot, fixed_base=fixed_base)
+        self.sim = Simulation(self.robot, fixed_base=fixed_base, start_pose_rad=self._reference(0))
         obs_size = 10 + 2 * n + (n if self.method.reference_in_observation else 0)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_size,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)

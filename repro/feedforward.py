@@ -24,7 +24,7 @@ from repro.tomlfile import check_keys, closest, expect_number, read_toml
 
 SHAPES = ("sine", "ramp")
 _GAIT_KEYS = {"name", "robot", "period_s", "reward", "segments"}
-_GAIT_OPTIONAL = {"description", "theta0_deg", "feedback_weights", "design"}
+_GAIT_OPTIONAL = {"description", "theta0_deg", "feedback_weights", "design", "hung_lift_cm"}
 _SEGMENT_KEYS = {"shape", "start", "duration", "delta_deg", "joints"}
 _SEGMENT_OPTIONAL = {"repeat"}
 
@@ -77,6 +77,7 @@ class Gait:
     theta0_rad: np.ndarray
     segments: tuple[Segment, ...]
     feedback_weights: np.ndarray  # multiplies the experiment's k_b per joint (default 1)
+    hung_lift_cm: dict[str, float]  # the design's promise: peak lift per foot, hung robot, k_b = 0
 
     def reference(self, t: float | np.ndarray, period_scale: float = 1.0, amplitude_scale: float = 1.0) -> np.ndarray:
         """theta_ref (rad) at time(s) t seconds; shape (n_joints,) or (len(t), n_joints).
@@ -181,11 +182,28 @@ def load_gait(name: str) -> Gait:
         theta0_rad=_joint_vector(where, "theta0_deg", raw.get("theta0_deg", {}), robot, 0.0, np.pi / 180.0),
         segments=segments,
         feedback_weights=_joint_vector(where, "feedback_weights", feedback, robot, 1.0, 1.0),
+        hung_lift_cm=_hung_lift(where, raw.get("hung_lift_cm", {}), robot, bool(segments)),
     )
     if np.any((gait.feedback_weights < 0.0) | (gait.feedback_weights > 1.0)):
         raise ReproError(f"{where}: key 'feedback_weights': each weight must be in [0, 1] (it scales k_b per joint)")
     _check_inside_range(where, gait, robot)
     return gait
+
+
+def _hung_lift(where: str, table: Any, robot: Robot, moves: bool) -> dict[str, float]:
+    """Every foot's promised lift (cm) for a gait that moves; none for one that does not."""
+    if not isinstance(table, dict):
+        raise ReproError(f"{where}: key 'hung_lift_cm' must be a table of foot = centimetres, got {table!r}")
+    if not moves:
+        if table:
+            raise ReproError(f"{where}: key 'hung_lift_cm': a gait without segments cannot lift a foot")
+        return {}
+    if sorted(table) != sorted(robot.feet):
+        raise ReproError(
+            f"{where}: key 'hung_lift_cm' = {table!r} must give each foot of robot '{robot.name}' "
+            f"exactly once: {', '.join(robot.feet)}"
+        )
+    return {foot: expect_number(where, f"hung_lift_cm.{foot}", cm, low=0.0) for foot, cm in table.items()}
 
 
 def _check_inside_range(where: str, gait: Gait, robot: Robot) -> None:

@@ -34,7 +34,9 @@ class State:
 class Simulation:
     """One physics client holding one robot; every call goes through its client id."""
 
-    def __init__(self, robot: Robot, fixed_base: bool = False) -> None:
+    def __init__(self, robot: Robot, fixed_base: bool = False, start_pose_rad: np.ndarray | None = None) -> None:
+        """`start_pose_rad` (paper frame; default the zero pose) is where every episode starts, at
+        rest; standing, the base is lowered or raised so the feet are as high as in the zero pose."""
         self.robot = robot
         self.fixed_base = fixed_base
         self.client = p.connect(p.DIRECT)
@@ -72,10 +74,22 @@ class Simulation:
         p.setJointMotorControlArray(
             self.robot_id, self.joint_ids, p.VELOCITY_CONTROL, forces=[0.0] * len(self.joint_ids), physicsClientId=c
         )
-        for joint_id, offset in zip(self.joint_ids, robot.urdf_offset_rad):
-            p.resetJointState(self.robot_id, joint_id, float(offset), 0.0, physicsClientId=c)
+        zero_feet_z = self._set_pose(np.zeros(robot.n_joints))
+        if start_pose_rad is not None:
+            drop = zero_feet_z - self._set_pose(start_pose_rad)
+            if not fixed_base:
+                pos, quat = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=c)
+                p.resetBasePositionAndOrientation(self.robot_id, [pos[0], pos[1], pos[2] + drop], quat, physicsClientId=c)
         self._initial = p.saveState(physicsClientId=c)
         self.torque = np.zeros(robot.n_joints)
+
+    def _set_pose(self, theta: np.ndarray) -> float:
+        """Put the joints at `theta` (paper frame) at rest; returns the lowest foot link's z."""
+        c = self.client
+        for joint_id, angle in zip(self.joint_ids, theta + self.robot.urdf_offset_rad):
+            p.resetJointState(self.robot_id, joint_id, float(angle), 0.0, physicsClientId=c)
+        links = p.getLinkStates(self.robot_id, self.foot_ids, computeForwardKinematics=1, physicsClientId=c)
+        return min(link[0][2] for link in links)
 
     def reset(self) -> None:
         """Back to the standing zero pose at rest, bit for bit."""

@@ -1,0 +1,164 @@
+"""Pictures of a gait on the ground: a filmstrip PNG like the paper's Figs. 10/11, optionally a GIF/MP4.
+
+Side view from PyBullet's TinyRenderer in DIRECT mode (no display needed; ~40 ms a frame, so never
+on the training path). Without a policy the robot plays the feedforward alone (k_b = 0); with a
+policy.zip it plays the PPO policy's deterministic actions with the method and k_b of the run's
+config.json (INL, k_b 0.5 if there is none). The filmstrip starts after the gait has settled (the
+same settle as the hung-robot checks) and spans one cycle; the animation covers the whole run.
+"""
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pybullet as p
+from PIL import Image, ImageDraw
+
+from repro.env import InstructionEnv
+from repro.errors import ReproError
+from repro.feedforward import load_gait
+from repro.gait_plot import settle_s
+from repro.robots import CONTROL_DT_S
+
+FRAME_W, FRAME_H = 320, 240
+LABEL_PX = 18  # a caption band above each filmstrip frame, so captions never touch the picture
+FILMSTRIP_FRAMES = 8
+ANIMATION_EVERY = 4  # control steps per animation frame: 25 frames per second of simulated time
+ANIMATION_CYCLES = 2
+ANIMATIONS = ("gif", "mp4")
+DEFAULT_RUN = {"method": "INL", "k_b": 0.5, "reward": None}
+
+
+def _run_settings(gait: str, policy: Path | None) -> dict[str, Any]:
+    """method/k_b/reward: from the policy's config.json when it has one, else the defaults."""
+    if policy is None:
+        return {"method": "INL", "k_b": 0.0, "reward": None}
+    if not policy.is_file():
+        raise ReproError(f"policy {policy}: file not found (expected a stable-baselines3 PPO .zip)")
+    config_path = policy.with_name("config.json")
+    if not config_path.is_file():
+        return dict(DEFAULT_RUN)
+    try:
+        config = json.loads(config_path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ReproError(f"{config_path}: not valid JSON: {exc}") from None
+    if config.get("gait", gait) != gait:
+        raise ReproError(f"{config_path}: key 'gait' = {config['gait']!r}: this policy was trained for another gait; "
+                         f"allowed here: '{gait}' (render that gait, or pass its policy)")
+    return {key: config.get(key, default) for key, default in DEFAULT_RUN.items()}
+
+
+def _ffmpeg() -> str:
+    """An ffmpeg executable for MP4s, from imageio-ffmpeg or the PATH."""
+    try:
+        import imageio_ffmpeg
+
+        return imageio_ffmpeg.get_ffmpeg_exe()
+    except ImportError:
+        exe = shutil.which("ffmpeg")
+        if exe is None:
+            raise ReproError("animation 'mp4' needs ffmpeg: `pip install imageio-ffmpeg` (or install ffmpeg), "
+                             "or use animation 'gif'") from None
+        return exe
+
+
+class _Camera:
+    """Side view following the base along the ground; sized to the robot's standing height."""
+
+    def __init__(self, env: InstructionEnv) -> None:
+        self.client, self.robot_id = env.sim.client, env.sim.robot_id
+        height = env.robot.stand_base_height_m
+        self.distance = 1.2 * height + 0.5  # fits the 0.6 m long A1 and the 1.45 m tall biped
+        self.target_z = 0.6 * height
+        self.projection = p.computeProjectionMatrixFOV(60.0, FRAME_W / FRAME_H, 0.05, 20.0, physicsClientId=self.client)
+
+    def frame(self) -> np.ndarray:
+        (x, y, _), _ = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self.client)
+        view = p.computeViewMatrixFromYawPitchRoll(
+            [x, y, self.target_z], self.distance, yaw=0.0, pitch=-8.0, roll=0.0, upAxisIndex=2,
+            physicsClientId=self.client,
+        )
+        _, _, rgba, _, _ = p.getCameraImage(
+            FRAME_W, FRAME_H, view, self.projection, renderer=p.ER_TINY_RENDERER, shadow=0,
+            physicsClientId=self.client,
+        )
+        return np.reshape(np.asarray(rgba, dtype=np.uint8), (FRAME_H, FRAME_W, 4))[:, :, :3]
+
+
+def _filmstrip(frames: list[np.ndarray], captions: list[str], out: Path) -> Path:
+    strip = Image.new("RGB", (FRAME_W * len(frames), FRAME_H + LABEL_PX), "white")
+    draw = ImageDraw.Draw(strip)
+    for i, (frame, caption) in enumerate(zip(frames, captions)):
+        strip.paste(Image.fromarray(frame), (i * FRAME_W, LABEL_PX))
+        draw.text((i * FRAME_W + 4, 3), caption, fill="black")
+    strip.save(out)
+    return out
+
+
+def _animation(frames: list[np.ndarray], kind: str, out: Path, ffmpeg: str | None) -> Path:
+    fps = 1.0 / (ANIMATION_EVERY * CONTROL_DT_S)
+    if kind == "gif":
+        images = [Image.fromarray(f) for f in frames]
+        images[0].save(out, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+        return out
+    command = [ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
+               "-s", f"{FRAME_W}x{FRAME_H}", "-r", f"{fps:g}", "-i", "-", "-pix_fmt", "yuv420p", str(out)]
+    done = subprocess.run(command, input=np.stack(frames).tobytes(), capture_output=True)
+    if done.returncode != 0:
+        raise ReproError(f"ffmpeg failed writing {out}: {done.stderr.decode(errors='replace').strip()}")
+    return out
+
+
+def render(gait: str, policy: Path | None = None, out: Path | None = None, animation: str | None = None) -> list[Path]:
+    """Filmstrip PNG of one settled cycle (plus an animation of the run); returns the files written."""
+    if animation is not None and animation not in ANIMATIONS:
+        raise ReproError(f"animation = {animation!r}; allowed: {', '.join(ANIMATIONS)} (or none)")
+    ffmpeg = _ffmpeg() if animation == "mp4" else None  # fail before simulating, not after
+    gait_spec = load_gait(gait)
+    settings = _run_settings(gait, policy)
+    out = out or Path.cwd() / f"render_{gait}.png"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    settle = int(round(settle_s(gait_spec) / CONTROL_DT_S))
+    cycle = int(round(gait_spec.period_s / CONTROL_DT_S))
+    snap_steps = {settle + round(k * cycle / FILMSTRIP_FRAMES) for k in range(FILMSTRIP_FRAMES)}
+    n_steps = settle + (ANIMATION_CYCLES * cycle if animation else cycle)
+
+    env = InstructionEnv(gait, method=settings["method"], k_b=settings["k_b"], reward=settings["reward"],
+                         max_steps=n_steps + 1)
+    model = None
+    if policy is not None:
+        from stable_baselines3 import PPO  # local: feedforward-only renders need no torch
+
+        model = PPO.load(policy, device="cpu")
+        if model.observation_space.shape != env.observation_space.shape:
+            env.close()
+            raise ReproError(f"policy {policy}: observes {model.observation_space.shape} values but method "
+                             f"'{settings['method']}' on '{gait}' gives {env.observation_space.shape}; "
+                             "check the method in config.json beside it")
+    try:
+        camera = _Camera(env)
+        obs, _ = env.reset(seed=0)
+        zero = np.zeros(env.action_space.shape)
+        strip, captions, movie, fell_at = [], [], [], None
+        for step in range(n_steps + 1):
+            if step in snap_steps:
+                strip.append(camera.frame())
+                fallen = "" if fell_at is None else f", fell at {fell_at * CONTROL_DT_S:.2f} s"
+                captions.append(f"{gait} t = {step * CONTROL_DT_S:.2f} s{fallen}")
+            if animation and step % ANIMATION_EVERY == 0:
+                movie.append(strip[-1] if step in snap_steps else camera.frame())
+            if step == n_steps:
+                break
+            action = zero if model is None else model.predict(obs, deterministic=True)[0]
+            obs, _, terminated, _, _ = env.step(action)
+            if terminated and fell_at is None:
+                fell_at = step + 1  # keep simulating: the picture shows what happens after a fall too
+    finally:
+        env.close()
+    written = [_filmstrip(strip, captions, out)]
+    if animation:
+        written.append(_animation(movie, animation, out.with_suffix(f".{animation}"), ffmpeg))
+    return written
