@@ -103,16 +103,20 @@ class Simulation:
         return q, qd
 
     def step(self, theta_cmd: np.ndarray) -> None:
-        """Hold theta_cmd (paper frame, rad) for one control step with the PD loop."""
-        robot, c = self.robot, self.client
+        """Hold theta_cmd (paper frame, rad) for one control step with the PD loop.
+
+        The per-substep loop is plain Python floats: for 12 joints that is a third cheaper than
+        numpy's per-call overhead, and this loop runs 10-16 times per env step (docs/performance.md).
+        """
+        robot, c, body, joints = self.robot, self.client, self.robot_id, self.joint_ids
         kp, kd, limit = robot.kp_nm_per_rad, robot.kd_nms_per_rad, robot.torque_limit_nm
+        target_urdf = (theta_cmd + robot.urdf_offset_rad).tolist()
         for _ in range(robot.substeps):
-            q, qd = self._joint_angles()
-            self.torque = np.clip(kp * (theta_cmd - q) - kd * qd, -limit, limit)
-            p.setJointMotorControlArray(
-                self.robot_id, self.joint_ids, p.TORQUE_CONTROL, forces=self.torque, physicsClientId=c
-            )
+            states = p.getJointStates(body, joints, physicsClientId=c)
+            torque = [min(max(kp * (t - s[0]) - kd * s[1], -limit), limit) for t, s in zip(target_urdf, states)]
+            p.setJointMotorControlArray(body, joints, p.TORQUE_CONTROL, forces=torque, physicsClientId=c)
             p.stepSimulation(physicsClientId=c)
+        self.torque = np.array(torque)
 
     def state(self) -> State:
         c = self.client

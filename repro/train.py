@@ -8,7 +8,6 @@ atomically so that the gap between two never exceeds `checkpoint_every` steps; a
 curve.csv back to its checkpoint and continues the same curve.
 """
 
-import csv
 import io
 import json
 import math
@@ -23,11 +22,10 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from repro.cache import atomic_write_bytes, atomic_write_json, atomic_write_text
+from repro.cache import CURVE_COLUMNS, atomic_write_bytes, atomic_write_json, atomic_write_text, csv_text, read_curve
 from repro.env import InstructionEnv
 from repro.errors import ReproError
 
-CURVE_COLUMNS = ("timesteps", "ep_rew_mean", "ep_rew_std", "ep_len_mean", "episodes", "failures", "wall_s", "steps_per_s")
 ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "silu": torch.nn.SiLU, "elu": torch.nn.ELU}
 
 
@@ -45,15 +43,10 @@ def make_env(config: Any) -> DummyVecEnv:
 
 
 def build_model(config: Any, env: DummyVecEnv, tb_dir: Path) -> PPO:
-    """The paper's PPO (Section IV.C); settings come from config.ppo (repro/data/ppo.toml + spec)."""
+    """The paper's PPO (Section IV.C); settings come from config.ppo (repro/data/ppo.toml + spec),
+    already validated by repro.spec (choices, ranges, buffer_size a multiple of n_envs)."""
     ppo = config.ppo
     n_envs = int(ppo["n_envs"])
-    if ppo["buffer_size"] % n_envs:
-        raise ReproError(f"ppo.buffer_size = {ppo['buffer_size']} must be a multiple of ppo.n_envs = {n_envs}")
-    if ppo["lr_schedule"] not in ("constant", "linear"):
-        raise ReproError(f"ppo.lr_schedule = {ppo['lr_schedule']!r}; allowed: constant, linear")
-    if ppo["normalize_observations"]:
-        raise ReproError("ppo.normalize_observations = true is not supported yet; observations are SI units")
     lr = float(ppo["learning_rate"])
     schedule = (lambda remaining: lr * remaining) if ppo["lr_schedule"] == "linear" else lr
     return PPO(
@@ -79,22 +72,6 @@ def build_model(config: Any, env: DummyVecEnv, tb_dir: Path) -> PPO:
         device="cpu",
         verbose=0,
     )
-
-
-def read_curve(path: Path) -> list[dict[str, str]]:
-    """Rows of a curve.csv (empty if absent)."""
-    if not path.exists():
-        return []
-    with open(path, newline="") as handle:
-        return list(csv.DictReader(handle))
-
-
-def _curve_text(rows: list[dict[str, Any]]) -> str:
-    out = io.StringIO()
-    writer = csv.DictWriter(out, fieldnames=CURVE_COLUMNS, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    return out.getvalue()
 
 
 class _CurveAndCheckpoints(BaseCallback):
@@ -156,7 +133,7 @@ class _CurveAndCheckpoints(BaseCallback):
             save_checkpoint(self.run_dir, self.model, self.rows)
             self.last_ckpt_steps = steps
         else:
-            atomic_write_text(self.run_dir / "curve.csv", _curve_text(self.rows))
+            atomic_write_text(self.run_dir / "curve.csv", csv_text(self.rows, CURVE_COLUMNS))
         atomic_write_json(self.run_dir / "progress.json", {
             "timesteps": steps, "total": int(self.config.steps),
             "steps_per_s": self.rows[-1]["steps_per_s"], "time": time.time(),
@@ -177,7 +154,7 @@ def save_checkpoint(run_dir: Path, model: PPO, rows: list[dict[str, Any]]) -> No
     buffer = io.BytesIO()
     model.save(buffer)
     atomic_write_bytes(ckpt / f"model_{steps}.zip", buffer.getvalue())
-    atomic_write_text(run_dir / "curve.csv", _curve_text(rows))
+    atomic_write_text(run_dir / "curve.csv", csv_text(rows, CURVE_COLUMNS))
     atomic_write_json(ckpt / "state.json", {"timesteps": steps, "rows": len(rows), "model": f"model_{steps}.zip"})
     for old in ckpt.glob("model_*.zip"):
         if old.name != f"model_{steps}.zip":
@@ -187,7 +164,7 @@ def save_checkpoint(run_dir: Path, model: PPO, rows: list[dict[str, Any]]) -> No
 def _resume(run_dir: Path, env: DummyVecEnv) -> tuple[PPO | None, list[dict[str, Any]], str]:
     """Load the last checkpoint and the curve rows it belongs to; later rows are rolled back."""
     state_path = run_dir / "ckpt" / "state.json"
-    rows = read_curve(run_dir / "curve.csv")
+    rows: list[dict[str, Any]] = read_curve(run_dir / "curve.csv") if (run_dir / "curve.csv").exists() else []
     if not state_path.exists():
         return None, [], "fresh start" if not rows else f"no checkpoint: discarded {len(rows)} curve rows"
     state = json.loads(state_path.read_text())

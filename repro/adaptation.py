@@ -1,0 +1,143 @@
+"""Fig. 12: how far a trained gait's feedforward can be rescaled without retraining.
+
+For a finished fig8/fig9 run, the unchanged policy is evaluated with the feedforward period (or,
+separately, its amplitude) scaled by a factor, stepping away from 1 in both directions
+(x1.25 up to 5, x0.8 down to 0.1). The gait "holds" at a factor when, in one deterministic episode,
+the robot does not fall (the episode is not terminated before its end) and its mean forward
+speed is at least max(MIN_SPEED_M_S, SPEED_FRACTION x its speed at factor 1). The first failing
+factor bounds the range; bisection refines each bound to BISECT_TOL. Every evaluated episode is
+cached beside the range: results/fig12/<source run folder>/{episodes.csv, range.csv, config.json}.
+"""
+
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from repro import paths
+from repro.cache import CONFIG_FILE, POLICY_FILE, atomic_write_json, atomic_write_text, csv_text, read_json, run_dir, run_state
+from repro.spec import RunConfig
+
+KNOBS = ("period", "amplitude")
+UP, DOWN, MAX_FACTOR, MIN_FACTOR = 1.25, 0.8, 5.0, 0.1
+BISECT_TOL = 0.05
+MIN_SPEED_M_S = 0.05
+SPEED_FRACTION = 0.25
+EPISODE_STEPS = 1000
+SMOKE_EPISODE_STEPS = 200  # smoke policies are barely trained: a short look, labelled smoke
+EPISODE_COLUMNS = ("knob", "factor", "episode_return", "episode_len", "fell", "mean_forward_speed_m_s", "holds")
+RANGE_COLUMNS = ("knob", "low", "high", "gait", "robot", "source_run", "smoke")
+
+
+@dataclass(frozen=True)
+class Episode:
+    knob: str
+    factor: float
+    episode_return: float
+    episode_len: int
+    fell: bool
+    mean_forward_speed_m_s: float
+    holds: bool = False
+
+
+def evaluate(policy, config: RunConfig, knob: str, factor: float, steps: int) -> Episode:
+    """One deterministic episode of `policy` with the feedforward knob scaled by `factor`."""
+    from repro.env import InstructionEnv
+
+    scale = {"period_scale": factor} if knob == "period" else {"amplitude_scale": factor}
+    env = InstructionEnv(config.gait, method=config.method, k_b=config.k_b, reward=config.reward, max_steps=steps, **scale)
+    obs, _ = env.reset(seed=0)
+    total, length, fell = 0.0, 0, False
+    heading_speeds = []
+    while True:
+        action, _ = policy.predict(obs, deterministic=True)
+        obs, reward, terminated, truncated, info = env.step(action)
+        total += reward
+        length += 1
+        heading_speeds.append(info["v_heading"][0])
+        if terminated or truncated:
+            fell = terminated
+            break
+    env.close()
+    return Episode(knob, round(factor, 4), total, length, fell, float(np.mean(heading_speeds)))
+
+
+def adaptation_range(policy, config: RunConfig, knob: str, steps: int) -> tuple[float, float, list[Episode]]:
+    """(low, high) factors at which the gait still holds, and every episode evaluated on the way.
+
+    A gait that does not hold at factor 1 (not learned) has no range: (nan, nan).
+    """
+    nominal = evaluate(policy, config, knob, 1.0, steps)
+    speed_needed = max(MIN_SPEED_M_S, SPEED_FRACTION * nominal.mean_forward_speed_m_s)
+    episodes: list[Episode] = []
+
+    def holds(episode: Episode) -> bool:
+        ok = not episode.fell and episode.mean_forward_speed_m_s >= speed_needed
+        episodes.append(replace(episode, holds=ok))
+        return ok
+
+    if not holds(nominal):
+        return float("nan"), float("nan"), episodes
+
+    def holds_at(factor: float) -> bool:
+        return holds(evaluate(policy, config, knob, factor, steps))
+
+    bounds = []
+    for step, limit in ((DOWN, MIN_FACTOR), (UP, MAX_FACTOR)):
+        good, factor = 1.0, 1.0
+        while True:
+            factor = max(factor * step, limit) if step < 1 else min(factor * step, limit)
+            if not holds_at(factor):
+                bad = factor
+                break
+            good = factor
+            if factor == limit:
+                bad = None
+                break
+        while bad is not None and abs(bad - good) > BISECT_TOL:
+            middle = (good + bad) / 2
+            if holds_at(middle):
+                good = middle
+            else:
+                bad = middle
+        bounds.append(good)
+    return bounds[0], bounds[1], episodes
+
+
+def settings(smoke: bool) -> dict:
+    """What decides a range besides the policy; a change recomputes cached ranges."""
+    return {
+        "up": UP, "down": DOWN, "max_factor": MAX_FACTOR, "min_factor": MIN_FACTOR, "bisect_tol": BISECT_TOL,
+        "min_speed_m_s": MIN_SPEED_M_S, "speed_fraction": SPEED_FRACTION,
+        "episode_steps": SMOKE_EPISODE_STEPS if smoke else EPISODE_STEPS,
+    }
+
+
+def output_dir(source: Path) -> Path:
+    return paths.results_dir() / "fig12" / source.name
+
+
+def evaluate_run(config: RunConfig) -> Path | None:
+    """Measure (or reuse) both ranges of one finished source run; None if it is not finished."""
+    source = run_dir(config)
+    if run_state(source).state != "done":
+        return None
+    out = output_dir(source)
+    wanted = {"source_run": source.name, "source_config": config.to_dict(), "settings": settings(config.smoke)}
+    if (out / "range.csv").exists() and (out / CONFIG_FILE).exists() and read_json(out / CONFIG_FILE) == wanted:
+        return out
+    from stable_baselines3 import PPO
+
+    policy = PPO.load(source / POLICY_FILE, device="cpu")
+    steps = wanted["settings"]["episode_steps"]
+    ranges, episodes = [], []
+    for knob in KNOBS:
+        low, high, evaluated = adaptation_range(policy, config, knob, steps)
+        episodes += evaluated
+        ranges.append({"knob": knob, "low": low, "high": high, "gait": config.gait, "robot": config.robot,
+                       "source_run": source.name, "smoke": config.smoke})
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "episodes.csv", csv_text([asdict(e) for e in episodes], EPISODE_COLUMNS))
+    atomic_write_text(out / "range.csv", csv_text(ranges, RANGE_COLUMNS))
+    atomic_write_json(out / CONFIG_FILE, wanted)
+    return out

@@ -1,0 +1,128 @@
+"""`repro bench`: physics, env and training throughput for both robots, measured side by side.
+
+1. physics: raw `stepSimulation` calls/s at the robot's physics step (robot standing, one process);
+2. env: InstructionEnv steps/s with random actions, one process per core, summed over the cores;
+3. training: PPO steps/s exactly as `repro run` trains (the fig5/fig6 INL config, paper settings),
+   one run per core, summed; timed from each run's own curve (model set-up and imports excluded).
+The ratio 3/2 says how much of the simulator's speed training keeps. Results go to
+results/bench/bench-<UTC time>.csv with the commit and machine beside them.
+"""
+
+import dataclasses
+import os
+import platform
+import subprocess
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from datetime import datetime, timezone
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+from repro import paths
+from repro.cache import atomic_write_text, csv_text, library_versions, read_curve
+
+ROBOT_FIGURES = {"a1": "fig6", "biped": "fig5"}  # the stepping figures: INL run of each robot
+
+
+def _single_thread() -> None:
+    os.environ["OMP_NUM_THREADS"] = "1"
+    os.environ["MKL_NUM_THREADS"] = "1"
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def physics_rate(robot_name: str, seconds: float) -> float:
+    """stepSimulation calls/s with the robot standing (no Python PD, no state reads)."""
+    import pybullet as p
+
+    from repro.robots import load_robot
+    from repro.sim import Simulation
+
+    sim = Simulation(load_robot(robot_name))
+    calls, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        for _ in range(100):
+            p.stepSimulation(physicsClientId=sim.client)
+        calls += 100
+    rate = calls / (time.perf_counter() - start)
+    sim.close()
+    return rate
+
+
+def _env_worker(robot_name: str, seconds: float) -> tuple[int, float]:
+    _single_thread()
+    from repro.env import InstructionEnv
+
+    env = InstructionEnv(f"{robot_name}_stepping", method="INL", k_b=0.5)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    steps, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        _, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, env.robot.n_joints))
+        steps += 1
+        if terminated or truncated:
+            env.reset()
+    return steps, time.perf_counter() - start
+
+
+def _train_worker(robot_name: str, iterations: int, seed: int) -> tuple[int, float]:
+    _single_thread()
+    from repro.spec import expand, load_spec
+    from repro.train import train
+
+    config = next(c for c in expand(load_spec(ROBOT_FIGURES[robot_name])) if c.method == "INL")
+    config = dataclasses.replace(config, seed=seed, steps=iterations * int(config.ppo["buffer_size"]))
+    with tempfile.TemporaryDirectory() as tmp:
+        train(config, Path(tmp))
+        last = read_curve(Path(tmp) / "curve.csv")[-1]
+    return int(last["timesteps"]), float(last["wall_s"])
+
+
+def _parallel(fn, arg_lists: list[tuple]) -> float:
+    """Aggregate steps/s of one process per argument tuple, running side by side."""
+    with ProcessPoolExecutor(len(arg_lists), mp_context=get_context("spawn")) as pool:
+        results = list(pool.map(fn, *zip(*arg_lists)))
+    return sum(steps / wall for steps, wall in results)
+
+
+def _commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=paths.ROOT, capture_output=True, text=True)
+        return out.stdout.strip() or "unknown"
+    except OSError:
+        return "unknown"
+
+
+def main(quick: bool = False) -> int:
+    jobs = os.cpu_count() or 1
+    physics_s, env_s, iterations = (3.0, 10.0, 1) if quick else (10.0, 30.0, 3)
+    rows = []
+    for robot_name in ROBOT_FIGURES:
+        physics = physics_rate(robot_name, physics_s)
+        env = _parallel(_env_worker, [(robot_name, env_s)] * jobs)
+        training = _parallel(_train_worker, [(robot_name, iterations, seed) for seed in range(jobs)])
+        rows.append({
+            "robot": robot_name, "processes": jobs, "physics_calls_per_s": round(physics),
+            "env_steps_per_s": round(env), "train_steps_per_s": round(training),
+            "train_over_env": round(training / env, 3),
+        })
+        print(
+            f"{robot_name:6s} physics {physics:8.0f} calls/s (1 proc) | env {env:6.0f} steps/s | "
+            f"training {training:6.0f} steps/s ({jobs} procs) | training/env {training / env:.2f}",
+            flush=True,
+        )
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    out_dir = paths.results_dir() / "bench"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    out = out_dir / f"bench-{stamp}{'-quick' if quick else ''}.csv"
+    extra = {
+        "quick": quick, "commit": _commit(), "machine": f"{platform.node()} {platform.processor() or platform.machine()}",
+        "cpus": jobs, **{f"v_{k}": v for k, v in library_versions().items()},
+    }
+    atomic_write_text(out, csv_text([{**row, **extra} for row in rows], (*rows[0], *extra)))
+    print(f"wrote {out}")
+    return 0

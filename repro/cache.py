@@ -1,0 +1,325 @@
+"""The run cache: run keys, run folders, their states, atomic writes and per-run locks.
+
+A run folder is results/<figure>/<name>-<key[:12]>/. The key hashes the run's config together with
+the code that trains it and the library versions, so changing any of them trains anew instead of
+silently reusing a stale result. Every file is written whole (temp file + os.replace) so a crash,
+Ctrl-C or kill -9 leaves either the old file or the new one, never half of one.
+"""
+
+import csv
+import fcntl
+import hashlib
+import io
+import json
+import os
+import shutil
+import tempfile
+import time
+import zipfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from functools import cache
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from repro import paths
+from repro.errors import ReproError
+from repro.spec import RunConfig
+
+FINGERPRINT_MODULES = ("robots", "sim", "feedforward", "action", "rewards", "env", "train")
+LIBRARIES = ("torch", "pybullet", "stable_baselines3", "gymnasium", "numpy")
+INTEGER_CURVE_COLUMNS = ("timesteps", "episodes", "failures")
+CURVE_COLUMNS = ("timesteps", "ep_rew_mean", "ep_rew_std", "ep_len_mean", "episodes", "failures", "wall_s", "steps_per_s")
+CONFIG_FILE, META_FILE, CURVE_FILE, PROGRESS_FILE = "config.json", "meta.json", "curve.csv", "progress.json"
+POLICY_FILE, CKPT_DIR, CKPT_STATE, LOCK_FILE = "policy.zip", "ckpt", "state.json", ".lock"
+RUN_MARKERS = (LOCK_FILE, META_FILE, CURVE_FILE, CKPT_DIR, POLICY_FILE)  # a folder with any of these is a run
+LOCK_PATIENCE_S = 0.5  # a `repro status` probe holds a lock for microseconds; don't mistake it for a run
+_UMASK = os.umask(0o022)  # read once (os.umask can only be read by setting it), then restored
+os.umask(_UMASK)
+
+
+# --- atomic writes -------------------------------------------------------------------------------
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write `path` whole or not at all: a temp file in the same folder, fsync, then os.replace."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes files private; results are for everyone to read
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_json(path: Path, obj: Any) -> None:
+    atomic_write_text(path, json.dumps(obj, indent=2) + "\n")
+
+
+def csv_text(rows: list[dict[str, Any]], columns: tuple[str, ...]) -> str:
+    """Rows as CSV text with a header, for writing whole with atomic_write_text."""
+    out = io.StringIO()
+    writer = csv.DictWriter(out, fieldnames=columns, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    return out.getvalue()
+
+
+# --- keys ----------------------------------------------------------------------------------------
+
+def _digest(files: list[Path]) -> str:
+    """sha256 over (path within the checkout, bytes) of each file, sorted by path."""
+    def name(path: Path) -> str:
+        return (path.relative_to(paths.ROOT) if path.is_relative_to(paths.ROOT) else path).as_posix()
+
+    digest = hashlib.sha256()
+    for path in sorted(files, key=name):
+        digest.update(name(path).encode() + b"\0")
+        digest.update(hashlib.sha256(path.read_bytes()).digest())
+    return digest.hexdigest()
+
+
+@cache
+def code_fingerprint() -> str:
+    """The simulation and training code: editing any of it retrains every run."""
+    return _digest([paths.PACKAGE_DIR / f"{module}.py" for module in FINGERPRINT_MODULES])
+
+
+def data_fingerprint(config: RunConfig) -> str:
+    """The data files this run reads: its robot table and URDF, its gait, the reward mixes.
+
+    Only these: adding a gait or a robot must not invalidate every other run's cache.
+    """
+    from repro.robots import load_robot
+
+    robot = load_robot(config.robot)
+    files = [paths.ROBOTS_DIR / f"{config.robot}.toml", paths.GAITS_DIR / f"{config.gait}.toml", paths.DATA_DIR / "rewards.toml"]
+    if robot.urdf_path.is_relative_to(paths.ROOT):
+        files.append(robot.urdf_path)
+    return _digest(files)
+
+
+@cache
+def library_versions() -> dict[str, str]:
+    """Installed versions, read from package metadata so that no library has to be imported."""
+    versions = {}
+    for name in LIBRARIES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "not installed"
+    return versions
+
+
+def key_ingredients(config: RunConfig) -> dict[str, Any]:
+    """What the key hashes: the config minus its labels (figure, name), the code and the libraries."""
+    settings = {k: v for k, v in config.to_dict().items() if k not in ("figure", "name")}
+    return {"config": settings, "code": code_fingerprint(), "data": data_fingerprint(config), "versions": library_versions()}
+
+
+def run_key(config: RunConfig) -> str:
+    canonical = json.dumps(key_ingredients(config), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+def run_dir(config: RunConfig) -> Path:
+    return paths.results_dir() / config.figure / f"{config.name}-{run_key(config)[:12]}"
+
+
+# --- reading run files ---------------------------------------------------------------------------
+
+def read_curve(path: Path) -> list[dict[str, float | int]]:
+    """A curve.csv's rows as numbers; ValueError if it is truncated or malformed (a corrupt file)."""
+    text = path.read_text(encoding="utf-8")
+    if text and not text.endswith("\n"):
+        raise ValueError("last line is cut off")
+    reader = csv.reader(text.splitlines())
+    header = next(reader, None)
+    if header is None or any(column not in header for column in CURVE_COLUMNS):
+        raise ValueError(f"header {header} lacks columns {', '.join(CURVE_COLUMNS)}")
+    rows, last = [], 0.0
+    for line, fields in enumerate(reader, start=2):
+        if len(fields) != len(header):
+            raise ValueError(f"line {line} has {len(fields)} fields, header has {len(header)}")
+        try:
+            row = {column: int(value) if column in INTEGER_CURVE_COLUMNS else float(value)
+                   for column, value in zip(header, fields)}
+        except ValueError:
+            raise ValueError(f"line {line} has a non-number: {fields}") from None
+        if not row["timesteps"] > last:
+            raise ValueError(f"line {line}: timesteps {row['timesteps']:g} do not increase")
+        last = row["timesteps"]
+        rows.append(row)
+    return rows
+
+
+def read_json(path: Path) -> Any:
+    """Parsed JSON; ValueError (json.JSONDecodeError) if the file is not JSON."""
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+@dataclass(frozen=True)
+class RunState:
+    """What a run folder holds. `state` is done | partial | missing | corrupt."""
+
+    state: str
+    steps: int = 0
+    smoke: bool = False
+    meta_status: str | None = None
+    error: str | None = None
+    problems: tuple[str, ...] = ()
+    config: RunConfig | None = None
+
+    def describe(self) -> str:
+        if self.state == "partial":
+            text = f"partial at {self.steps:,} steps"
+            if self.meta_status in ("failed", "interrupted"):
+                text += f" ({self.meta_status})"
+            return text
+        if self.state == "corrupt":
+            return f"corrupt ({'; '.join(self.problems)})"
+        return self.state
+
+
+def run_state(folder: Path) -> RunState:
+    """Classify a run folder; files that do not parse make it corrupt (reported, never plotted)."""
+    if not folder.is_dir():
+        return RunState("missing")
+    problems: list[str] = []
+    parsed: dict[str, Any] = {}
+    for name, parse in (
+        (CONFIG_FILE, lambda p: RunConfig.from_dict(read_json(p)["config"])),
+        (META_FILE, read_json),
+        (CURVE_FILE, read_curve),
+        (PROGRESS_FILE, read_json),
+        (f"{CKPT_DIR}/{CKPT_STATE}", _checkpoint_steps),
+        (POLICY_FILE, _check_zip),
+    ):
+        path = folder / name
+        if path.exists():
+            try:
+                parsed[name] = parse(path)
+            except (ValueError, KeyError, TypeError, OSError, zipfile.BadZipFile) as exc:
+                problems.append(f"{name}: {exc}")
+    config: RunConfig | None = parsed.get(CONFIG_FILE)
+    meta = parsed.get(META_FILE) if isinstance(parsed.get(META_FILE), dict) else {}
+    smoke = bool(config and config.smoke)
+    if problems:
+        return RunState("corrupt", smoke=smoke, problems=tuple(problems), config=config)
+    curve = parsed.get(CURVE_FILE) or []
+    steps = max(int(curve[-1]["timesteps"]) if curve else 0, parsed.get(f"{CKPT_DIR}/{CKPT_STATE}", 0))
+    status = meta.get("status")
+    common = {"smoke": smoke, "meta_status": status, "error": meta.get("error"), "config": config}
+    if status == "complete" and POLICY_FILE in parsed and curve:
+        return RunState("done", steps=steps, **common)
+    if steps > 0 or POLICY_FILE in parsed:
+        return RunState("partial", steps=steps, **common)
+    return RunState("missing", **common)
+
+
+def _checkpoint_steps(path: Path) -> int:
+    """Steps of the checkpoint that ckpt/state.json points to; its model file must be a sound zip."""
+    state = read_json(path)
+    _check_zip(path.parent / state["model"])
+    return int(state["timesteps"])
+
+
+def _check_zip(path: Path) -> None:
+    """Reading the directory at a zip's end catches a cut-off file without reading megabytes of
+    weights for every run that `repro list` shows."""
+    with zipfile.ZipFile(path) as archive:
+        if not archive.namelist():
+            raise ValueError("empty zip")
+
+
+def run_folders(figure: str | None = None) -> list[Path]:
+    """Training-run folders under results/ (or one figure's): those holding any file a run writes.
+
+    Hidden folders (a clean in progress) and other outputs kept under results/ (fig12's adaptation
+    ranges) are not runs.
+    """
+    root = paths.results_dir()
+    figures = [root / figure] if figure else sorted(p for p in root.glob("*") if p.is_dir())
+    return sorted(
+        p for fig in figures if fig.is_dir() for p in fig.iterdir()
+        if p.is_dir() and not p.name.startswith(".") and any((p / marker).exists() for marker in RUN_MARKERS)
+    )
+
+
+# --- locks ---------------------------------------------------------------------------------------
+
+class RunBusy(ReproError):
+    """Another live process holds the run's lock."""
+
+    def __init__(self, folder: Path, pid: int | None) -> None:
+        super().__init__(f"{folder.name}: running elsewhere (pid {pid if pid is not None else 'unknown'})")
+        self.pid = pid
+
+
+@contextmanager
+def run_lock(folder: Path) -> Iterator[None]:
+    """Hold the run's flock for the block; raises RunBusy if a live process holds it.
+
+    flock belongs to the open file, so the kernel drops it when its process dies (even by kill -9):
+    a stale lock is simply taken over. The pid inside is information only; it is rewritten in
+    place, since replacing the file would give a second process a different file to lock.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    fd = os.open(folder / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        deadline = time.monotonic() + LOCK_PATIENCE_S
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    raise RunBusy(folder, _read_pid(fd)) from None
+                time.sleep(0.05)
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        os.close(fd)
+
+
+def lock_holder(folder: Path) -> int | None:
+    """The pid running this run right now (0 if not yet readable), or None if nobody holds its lock."""
+    path = folder / LOCK_FILE
+    if not path.exists():
+        return None
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return _read_pid(fd) or 0
+        return None
+    finally:
+        os.close(fd)
+
+
+def _read_pid(fd: int) -> int | None:
+    text = os.pread(fd, 32, 0).decode(errors="replace").strip()
+    return int(text) if text.isdigit() else None
+
+
+def remove_run(folder: Path) -> None:
+    """Delete a run folder unless it is running; renamed away first, so a crash midway never leaves
+    half a run that looks like a real one (hidden .trash-* folders are finished off next time)."""
+    with run_lock(folder):
+        trash = folder.with_name(f".trash-{folder.name}-{os.getpid()}")
+        os.replace(folder, trash)
+    shutil.rmtree(trash)
+    for leftover in folder.parent.glob(".trash-*"):
+        shutil.rmtree(leftover, ignore_errors=True)

@@ -1,0 +1,271 @@
+"""The `repro` command: parses, calls, prints. Nothing here imports the simulator unless a command
+needs it, so `repro list` and `repro status` answer in a blink even on a busy machine.
+
+A ReproError (bad spec, bad flag, unknown figure) prints its message and exits 2; Ctrl-C exits 130.
+"""
+
+import argparse
+import importlib
+import os
+import sys
+from collections.abc import Iterable
+from pathlib import Path
+from types import ModuleType
+
+from repro.cache import RunState, lock_holder, remove_run, run_dir, run_folders, run_key, run_state
+from repro.errors import ReproError
+from repro.launch import BACKENDS, launch
+from repro.spec import RunConfig, Spec, expand, figure_names, load_spec, spec_path
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that raises ReproError (message + exit 2 via main) instead of exiting itself."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise ReproError(f"{self.prog}: {message} (see `{self.prog} --help`)")
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
+    return value
+
+
+def _lazy(module: str) -> ModuleType:
+    """Import a command's module only when the command runs (plots, report, bench, render, ...)."""
+    try:
+        return importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        if exc.name != module:
+            raise
+        raise ReproError(f"this command needs {module}, which is not in this checkout yet") from None
+
+
+# --- commands ------------------------------------------------------------------------------------
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    """Each figure, its runs and their states; an invalid spec is reported and the rest still listed."""
+    failed = False
+    for figure in args.figures or figure_names():
+        try:
+            spec = load_spec(figure)
+        except ReproError as exc:
+            print(f"repro: error: {exc}", file=sys.stderr)
+            failed = True
+            continue
+        runs = {run_dir(run): run for run in expand(spec)}
+        states = {folder: run_state(folder) for folder in runs}
+        counts = _counts(states.values())
+        print(f"{spec.figure:<6} {spec.kind:<10} {spec.title}")
+        if spec.sources:
+            print(f"       uses the runs of {', '.join(s.figure for s in spec.sources)}: {len(runs)} runs, {counts}")
+            continue
+        print(f"       {len(runs)} runs: {counts}")
+        for folder, run in runs.items():
+            print(f"       {run.name:<44} {_describe(folder, states[folder])}")
+        for folder in run_folders(spec.figure):
+            if folder not in runs:
+                state = run_state(folder)
+                print(f"       {folder.name:<44} {_describe(folder, state)}{_labels(folder, state)}")
+    return 2 if failed else 0
+
+
+def _counts(states: Iterable[RunState]) -> str:
+    tally: dict[str, int] = {}
+    for state in states:
+        tally[state.state] = tally.get(state.state, 0) + 1
+    return ", ".join(f"{n} {name}" for name, n in sorted(tally.items()))
+
+
+def _describe(folder: Path, state: RunState) -> str:
+    text = state.describe()
+    holder = lock_holder(folder)
+    return f"{text}, running (pid {holder})" if holder is not None else text
+
+
+def _labels(folder: Path, state: RunState) -> str:
+    """[smoke] for CI-sized runs, [stale] for runs of other code, libraries or settings."""
+    labels = ["smoke"] if state.smoke else []
+    if state.config is not None and not folder.name.endswith(run_key(state.config)[:12]):
+        labels.append("stale: other code or library versions")
+    return "".join(f"  [{label}]" for label in labels)
+
+
+def _cmd_status(args: argparse.Namespace) -> int:
+    """Every run folder under results/, whether or not a spec still asks for it."""
+    folders = run_folders()
+    if not folders:
+        print("no runs under results/ yet")
+    for folder in folders:
+        state = run_state(folder)
+        line = f"{folder.parent.name}/{folder.name:<60} {_describe(folder, state)}{_labels(folder, state)}"
+        if state.meta_status == "failed" and state.error:
+            line += f"\n    last attempt failed: {state.error}"
+        print(line)
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    specs = [load_spec(figure) for figure in args.figures]  # all validated before anything runs
+    configs: list[RunConfig] = []
+    for spec in specs:
+        if spec.sources:
+            print(f"{spec.figure} uses the runs of {', '.join(s.figure for s in spec.sources)}")
+        configs += expand(spec, smoke=args.smoke, seeds=args.seeds)
+    hint = " ".join(["repro run", *args.figures, *(["--smoke"] if args.smoke else []),
+                     *([f"--seeds {args.seeds}"] if args.seeds else []), f"--jobs {args.jobs}"])
+    code = launch(configs, jobs=args.jobs, force=args.force, backend=args.backend, resume_hint=hint)
+    for spec in specs:
+        if spec.kind == "adaptation" and code in (0, 1):
+            _evaluate_adaptation(spec, args.smoke, args.seeds)
+    return code
+
+
+def _evaluate_adaptation(spec: Spec, smoke: bool, seeds: int | None) -> None:
+    """Fig. 12's ranges for every finished source run (cached by repro.adaptation; stale ones redone)."""
+    adaptation = _lazy("repro.adaptation")
+    for config in expand(spec, smoke=smoke, seeds=seeds):
+        out = adaptation.evaluate_run(config)
+        what = f"ranges in {out}" if out is not None else "skipped: its training run is not done"
+        print(f"adaptation  {config.figure}/{config.name}: {what}", flush=True)
+
+
+def _cmd_clean(args: argparse.Namespace) -> int:
+    figure = spec_path(args.figure).stem
+    removed = 0
+    for folder in run_folders(figure):
+        state = run_state(folder)
+        if (args.smoke and not state.smoke) or (args.partial and state.state == "done"):
+            continue
+        try:
+            remove_run(folder)
+        except ReproError as exc:
+            print(f"kept {folder.name}: {exc}")
+            continue
+        removed += 1
+        print(f"removed {folder}")
+    print(f"{figure}: removed {removed} run folder(s)")
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    plots = _lazy("repro.plots")
+    specs: list[Spec] = [load_spec(f) for f in (figure_names() if args.figure == "all" else [args.figure])]
+    for spec in specs:
+        plots.plot_figure(spec, smoke=args.smoke)  # it reports what it wrote and what it left out
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    _lazy("repro.report").write_report()
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    return _lazy("repro.bench").main(args.quick) or 0
+
+
+def _cmd_gait_list(args: argparse.Namespace) -> int:
+    feedforward = _lazy("repro.feedforward")
+    print(f"{'gait':<20} {'robot':<7} {'period':>8}  default reward")
+    for name in feedforward.gait_names():
+        gait = feedforward.load_gait(name)
+        print(f"{name:<20} {gait.robot:<7} {gait.period_s:>7.2f}s  {gait.reward}")
+    return 0
+
+
+def _cmd_gait_show(args: argparse.Namespace) -> int:
+    print(f"wrote {_lazy('repro.gait_plot').show_gait(args.name, args.out)}")
+    return 0
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    animation = "gif" if args.gif else "mp4" if args.mp4 else None
+    for path in _lazy("repro.render").render(args.gait, args.policy, args.out, animation):
+        print(f"wrote {path}")
+    return 0
+
+
+# --- parser --------------------------------------------------------------------------------------
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="repro", description="Reproduce 'instruction learning' (Ye et al.): train, cache, plot.")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = commands.add_parser("list", help="figures, their runs and each run's state")
+    p.add_argument("figures", nargs="*", metavar="FIG", help="figure names or spec files (default: all figures)")
+    p.set_defaults(handler=_cmd_list)
+
+    p = commands.add_parser("run", help="train a figure's runs (cached runs are skipped, partial ones resumed)")
+    p.add_argument("figures", nargs="+", metavar="FIG", help="figure name (fig5) or path of a spec file")
+    p.add_argument("--smoke", action="store_true", help="the spec's shortened [smoke] version (CI size)")
+    p.add_argument("--seeds", type=_positive, metavar="N", help="seeds 0..N-1 instead of the spec's count")
+    p.add_argument("--jobs", type=_positive, default=os.cpu_count() or 1, metavar="N",
+                   help="runs trained at once, one process each (default: %(default)s = CPU count)")
+    p.add_argument("--force", action="store_true", help="retrain runs even if cached")
+    p.add_argument("--backend", choices=sorted(BACKENDS), default="local", help="where workers run (default: local)")
+    p.set_defaults(handler=_cmd_run)
+
+    p = commands.add_parser("status", help="every run folder under results/: state, smoke, stale, corrupt files")
+    p.set_defaults(handler=_cmd_status)
+
+    p = commands.add_parser("clean", help="delete a figure's run folders (runs in progress are kept)")
+    p.add_argument("figure", metavar="FIG", help="figure name or path of a spec file")
+    p.add_argument("--partial", action="store_true", help="only runs that are not done")
+    p.add_argument("--smoke", action="store_true", help="only smoke runs")
+    p.set_defaults(handler=_cmd_clean)
+
+    p = commands.add_parser("plot", help="draw a figure from cached runs")
+    p.add_argument("figure", metavar="FIG|all")
+    p.add_argument("--smoke", action="store_true", help="plot the smoke runs (labelled as such)")
+    p.set_defaults(handler=_cmd_plot)
+
+    p = commands.add_parser("report", help="write the report comparing results with the paper")
+    p.set_defaults(handler=_cmd_report)
+
+    p = commands.add_parser("bench", help="measure training speed on this machine")
+    p.add_argument("--quick", action="store_true", help="a short measurement")
+    p.set_defaults(handler=_cmd_bench)
+
+    gait = commands.add_parser("gait", help="feedforward gaits: list them or plot one")
+    gait_commands = gait.add_subparsers(dest="gait_command", metavar="ACTION", parser_class=_Parser, required=True)
+    p = gait_commands.add_parser("list", help="each gait's robot, period and default reward")
+    p.set_defaults(handler=_cmd_gait_list)
+    p = gait_commands.add_parser("show", help="plot a gait's reference joint angles")
+    p.add_argument("name", metavar="NAME")
+    p.add_argument("--out", type=Path, metavar="PATH", help="output file (default: under paper_figures/)")
+    p.set_defaults(handler=_cmd_gait_show)
+
+    p = commands.add_parser("render", help="render a gait, driven by its feedforward or a trained policy")
+    p.add_argument("gait", metavar="GAIT")
+    p.add_argument("--policy", type=Path, metavar="PATH", help="a policy.zip (default: feedforward only)")
+    p.add_argument("--out", type=Path, metavar="FILE", help="output file")
+    kind = p.add_mutually_exclusive_group()
+    kind.add_argument("--gif", action="store_true", help="an animated GIF")
+    kind.add_argument("--mp4", action="store_true", help="an MP4 video")
+    p.set_defaults(handler=_cmd_render)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
+    try:
+        args = parser.parse_args(argv)
+        if not hasattr(args, "handler"):
+            parser.print_help(sys.stderr)
+            return 2
+        return args.handler(args)
+    except ReproError as exc:
+        print(f"repro: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("repro: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,412 @@
+"""The paper's figures drawn from cached runs only: it never trains, and curve figures import no
+simulator, so `repro plot all` takes seconds however busy the machine is.
+
+Curves (Figs. 5-9): per curve, each complete seed's reward per episode (iterations in which no
+episode ended are dropped), smoothed by a trailing moving average, interpolated onto a common grid
+of training steps, averaged over seeds with a stratified-bootstrap 95% CI as a shaded band.
+Adaptation (Fig. 12): the feasible period and amplitude factors of every learned gait, read from
+repro.adaptation's range.csv files. Snapshots (Figs. 10/11): repro.render filmstrips of the first
+complete seed of each gait. Runs that are missing, partial or corrupt are listed, never plotted.
+"""
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from repro import adaptation, paths, stats
+from repro.cache import CONFIG_FILE, CURVE_FILE, META_FILE, POLICY_FILE, read_curve, read_json, run_dir, run_state
+from repro.spec import CURVE_BY, RunConfig, Spec, expand
+
+FIG_SIZE_IN = (9.0, 5.6)
+DPI = 100  # with FIG_SIZE_IN: 900 x 560 px PNGs
+SMOKE_LABEL = "SHORTENED (smoke) RUN"
+FOOTER_MISSING_SHOWN = 4  # the footer names a few missing runs; stdout names them all
+RANGE_FILE = "range.csv"
+
+
+# --- reading the caches --------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class SeedCurve:
+    """One complete run's curve with the rows in which no episode ended dropped."""
+
+    seed: int
+    timesteps: np.ndarray
+    reward: np.ndarray
+    ep_len: np.ndarray
+
+
+@dataclass(frozen=True)
+class Group:
+    """One curve of a figure: the runs that differ only by seed."""
+
+    label: str
+    configs: tuple[RunConfig, ...]
+    seeds: tuple[SeedCurve, ...]
+
+
+@dataclass(frozen=True)
+class FigureRuns:
+    """What the cache holds for one curves figure (full or smoke)."""
+
+    figure: str
+    smoke: bool
+    curve_by: str
+    window: int
+    steps_per_row: int
+    steps: int
+    groups: tuple[Group, ...]
+    missing: tuple[str, ...]
+    commits: tuple[str, ...]
+
+    @property
+    def complete(self) -> bool:
+        return not self.missing
+
+    @property
+    def usable(self) -> bool:
+        """Every curve has at least one complete seed, so the figure's numbers can be computed."""
+        return all(group.seeds for group in self.groups)
+
+
+def curve_by(spec: Spec) -> str:
+    """The spec's plot.curve_by, else the one grid axis with more than one value."""
+    if "curve_by" in spec.plot:
+        return str(spec.plot["curve_by"])
+    varying = {"gait": len(spec.gaits), "method": len(spec.methods), "k_b": len(spec.k_b)}
+    return next((axis for axis in CURVE_BY if varying[axis] > 1), "method")
+
+
+def _label(config: RunConfig, axis: str) -> str:
+    return f"k_b = {config.k_b:g}" if axis == "k_b" else str(getattr(config, axis))
+
+
+def _commit(folder: Path) -> str | None:
+    """The run's git commit (10 hex digits, '+dirty' if the tree had edits), from its meta.json."""
+    try:
+        meta = read_json(folder / META_FILE)
+    except (OSError, ValueError):
+        return None
+    commit = meta.get("git_commit") if isinstance(meta, dict) else None
+    if not commit:
+        return "unknown commit"
+    return f"{commit[:10]}{'+dirty' if meta.get('git_dirty') else ''}"
+
+
+def _seed_curve(config: RunConfig, folder: Path) -> SeedCurve | str:
+    """The run's curve, or why it cannot be plotted."""
+    try:
+        rows = read_curve(folder / CURVE_FILE)
+    except (OSError, ValueError) as exc:
+        return f"corrupt ({CURVE_FILE}: {exc})"
+    kept = [r for r in rows if math.isfinite(r["ep_rew_mean"]) and math.isfinite(r["ep_len_mean"])]
+    if not kept:
+        return f"no episode ended in {len(rows)} logged iterations"
+    return SeedCurve(
+        seed=config.seed,
+        timesteps=np.array([r["timesteps"] for r in kept]),
+        reward=np.array([r["ep_rew_mean"] for r in kept]),
+        ep_len=np.array([r["ep_len_mean"] for r in kept]),
+    )
+
+
+def load_curves(spec: Spec, smoke: bool) -> FigureRuns:
+    """Every run of a curves spec: complete seeds grouped by curve, the others listed as missing."""
+    axis = curve_by(spec)
+    configs = expand(spec, smoke=smoke)
+    grouped: dict[tuple[str, str, float], list[RunConfig]] = {}
+    for config in configs:
+        grouped.setdefault((config.gait, config.method, config.k_b), []).append(config)
+    labels = [_label(members[0], axis) for members in grouped.values()]
+    if len(set(labels)) < len(labels):  # other axes vary too: name every one
+        labels = [f"{m[0].gait}, {m[0].method}, k_b = {m[0].k_b:g}" for m in grouped.values()]
+    groups, missing, commits = [], [], set()
+    for label, members in zip(labels, grouped.values()):
+        seeds = []
+        for config in members:
+            folder = run_dir(config)
+            state = run_state(folder)
+            if state.state != "done":
+                missing.append(f"{config.name} ({state.describe()})")
+                continue
+            curve = _seed_curve(config, folder)
+            if isinstance(curve, str):
+                missing.append(f"{config.name} ({curve})")
+                continue
+            seeds.append(curve)
+            commits.add(_commit(folder) or "no meta.json")
+        groups.append(Group(label, tuple(members), tuple(seeds)))
+    return FigureRuns(
+        figure=spec.figure, smoke=smoke, curve_by=axis, window=int(spec.plot.get("smoothing", 1)),
+        steps_per_row=int(configs[0].ppo["buffer_size"]), steps=configs[0].steps, groups=tuple(groups),
+        missing=tuple(missing), commits=tuple(sorted(commits)),
+    )
+
+
+def mean_curve(group: Group, window: int) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
+    """(grid, seed mean, 95% CI band or None for one seed) of a group's smoothed rewards."""
+    smoothed = [(s.timesteps, stats.moving_average(s.reward, window)) for s in group.seeds]
+    grid, matrix = stats.align(smoothed)
+    return grid, matrix.mean(axis=0), stats.curve_ci(matrix)
+
+
+@dataclass(frozen=True)
+class Range:
+    """One source run's feasible factor range for one knob (nan, nan when the gait fails at 1)."""
+
+    gait: str
+    robot: str
+    knob: str
+    seed: int
+    low: float
+    high: float
+
+
+@dataclass(frozen=True)
+class FigureRanges:
+    figure: str
+    smoke: bool
+    gaits: tuple[str, ...]
+    ranges: tuple[Range, ...]
+    missing: tuple[str, ...]
+    commits: tuple[str, ...]
+    steps: dict[str, int]
+
+    @property
+    def complete(self) -> bool:
+        return not self.missing
+
+    @property
+    def usable(self) -> bool:
+        """Every gait has a range for every knob from at least one seed."""
+        have = {(r.gait, r.knob) for r in self.ranges}
+        return all((gait, knob) in have for gait in self.gaits for knob in adaptation.KNOBS)
+
+
+def _read_ranges(path: Path, config: RunConfig) -> list[Range]:
+    """range.csv's rows; ValueError if its columns, knobs or numbers are not what adaptation writes."""
+    with open(path, newline="", encoding="utf-8") as handle:
+        reader = csv.DictReader(handle)
+        lacking = set(adaptation.RANGE_COLUMNS) - set(reader.fieldnames or ())
+        if lacking:
+            raise ValueError(f"lacks columns {', '.join(sorted(lacking))}")
+        rows = list(reader)
+    ranges = []
+    for line, row in enumerate(rows, start=2):
+        if row["knob"] not in adaptation.KNOBS:
+            raise ValueError(f"line {line}: knob {row['knob']!r} is not one of {', '.join(adaptation.KNOBS)}")
+        if row["smoke"] != str(config.smoke):
+            raise ValueError(f"line {line}: smoke = {row['smoke']} but the source run has smoke = {config.smoke}")
+        try:
+            low, high = float(row["low"]), float(row["high"])
+        except ValueError:
+            raise ValueError(f"line {line}: low/high are not numbers: {row['low']!r}, {row['high']!r}") from None
+        ranges.append(Range(config.gait, config.robot, row["knob"], config.seed, low, high))
+    if sorted(r.knob for r in ranges) != sorted(adaptation.KNOBS):
+        raise ValueError(f"needs one row per knob ({', '.join(adaptation.KNOBS)})")
+    return ranges
+
+
+def load_ranges(spec: Spec, smoke: bool) -> FigureRanges:
+    """The adaptation ranges of every source run of an adaptation spec; absent ones are listed."""
+    configs = expand(spec, smoke=smoke)
+    ranges, missing, commits = [], [], set()
+    for config in configs:
+        source = run_dir(config)
+        out = adaptation.output_dir(source)
+        if not (out / RANGE_FILE).is_file():
+            state = run_state(source)
+            why = "not evaluated yet" if state.state == "done" else f"source run {state.describe()}"
+            missing.append(f"{config.name} ({why})")
+            continue
+        try:
+            cached = read_json(out / CONFIG_FILE)
+            if cached.get("settings") != adaptation.settings(config.smoke):
+                missing.append(f"{config.name} (stale range: other adaptation settings; re-run {spec.figure})")
+                continue
+            ranges += _read_ranges(out / RANGE_FILE, config)
+        except (OSError, ValueError, AttributeError) as exc:
+            missing.append(f"{config.name} (corrupt {RANGE_FILE} or {CONFIG_FILE}: {exc})")
+            continue
+        commits.add(_commit(source) or "no meta.json")
+    return FigureRanges(
+        figure=spec.figure, smoke=smoke, gaits=tuple(dict.fromkeys(c.gait for c in configs)), ranges=tuple(ranges),
+        missing=tuple(missing), commits=tuple(sorted(commits)), steps={c.robot: c.steps for c in configs},
+    )
+
+
+# --- drawing -------------------------------------------------------------------------------------
+
+def plot_figure(spec: Spec, smoke: bool = False) -> list[Path]:
+    """Draw one figure from the caches into paths.figures_dir(); returns the files written."""
+    if spec.kind == "curves":
+        return _plot_curves(spec, smoke)
+    if spec.kind == "adaptation":
+        return _plot_adaptation(spec, smoke)
+    return _plot_snapshots(spec, smoke)
+
+
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _footer(smoke: bool, seeds: str, steps: str, commits: tuple[str, ...], missing: tuple[str, ...]) -> str:
+    kind = f"{SMOKE_LABEL}: not the paper's training length" if smoke else "full runs"
+    lines = [f"{kind} | seeds: {seeds} | steps per run: {steps} | commit(s): {', '.join(commits) or 'none'}"]
+    if missing:
+        shown = "; ".join(missing[:FOOTER_MISSING_SHOWN])
+        extra = len(missing) - FOOTER_MISSING_SHOWN
+        more = f"; +{extra} more (see `repro plot` output)" if extra > 0 else ""
+        lines.append(f"not plotted ({len(missing)} runs): {shown}{more}")
+    return "\n".join(lines)
+
+
+def _title(spec: Spec, smoke: bool) -> str:
+    return f"{spec.title}\n{SMOKE_LABEL}" if smoke else spec.title
+
+
+def _save(fig: Any, figure: str, smoke: bool, missing: tuple[str, ...]) -> list[Path]:
+    """Write PNG and PDF, then say on stdout what was written and which runs are not in it."""
+    plt = _pyplot()
+    out_dir = paths.figures_dir()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stem = f"{figure}_smoke" if smoke else figure
+    written = [out_dir / f"{stem}.png", out_dir / f"{stem}.pdf"]
+    for path in written:
+        fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    if missing:
+        print(f"{figure}: {len(missing)} run(s) not plotted:")
+        for item in missing:
+            print(f"  {item}")
+    print(f"{figure}: wrote {', '.join(str(p) for p in written)}{' (' + SMOKE_LABEL + ')' if smoke else ''}")
+    return written
+
+
+def _seed_counts(counts: list[int], unit: str, order: str) -> str:
+    """'3 per curve', or '3, 3, 1 (per curve, in legend order)' when they differ."""
+    if not counts:
+        return "none"
+    if len(set(counts)) == 1:
+        return f"{counts[0]} per {unit}"
+    return ", ".join(map(str, counts)) + f" (per {unit}, {order})"
+
+
+def _plot_curves(spec: Spec, smoke: bool) -> list[Path]:
+    runs = load_curves(spec, smoke)
+    return _save(curves_figure(spec, runs), spec.figure, smoke, runs.missing)
+
+
+def curves_figure(spec: Spec, runs: FigureRuns) -> Any:
+    """The matplotlib Figure of a curves spec: seed-mean curves, CI bands, footer."""
+    smoke = runs.smoke
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=FIG_SIZE_IN)
+    for i, group in enumerate(runs.groups):
+        if not group.seeds:
+            continue
+        grid, mean, band = mean_curve(group, runs.window)
+        n = len(group.seeds)
+        note = "1 seed, no CI" if band is None else f"{n} seeds"
+        marker = "o" if len(grid) == 1 else None  # a curve with one logged point is still shown
+        ax.plot(grid, mean, color=f"C{i}", marker=marker, label=f"{group.label} ({note})")
+        if band is not None:
+            ax.fill_between(grid, band[0], band[1], color=f"C{i}", alpha=0.2, linewidth=0)
+    if not any(group.seeds for group in runs.groups):
+        ax.text(0.5, 0.5, "no complete runs yet", transform=ax.transAxes, ha="center", va="center", fontsize=14)
+    else:
+        ax.legend(loc="best", fontsize=8)
+    ax.set_xlabel("training steps")
+    window_steps = runs.window * runs.steps_per_row
+    ax.set_ylabel(f"reward per episode, mean over seeds\n(trailing mean of {runs.window} logged iterations "
+                  f"= {window_steps:,} steps)", fontsize=9)
+    ax.set_title(_title(spec, smoke), fontsize=11, color="red" if smoke else "black")
+    ax.grid(alpha=0.3)
+    seeds = _seed_counts([len(g.seeds) for g in runs.groups if g.seeds], "curve", "in legend order")
+    footer = _footer(smoke, seeds, f"{runs.steps:,}", runs.commits, runs.missing)
+    footer += "\nshaded: 95% CI of the seed mean (stratified bootstrap over seeds, "
+    footer += f"{stats.BOOTSTRAP_RESAMPLES} resamples); seeds aligned on a common step grid by linear interpolation"
+    fig.text(0.01, 0.01, footer, fontsize=6.5, va="bottom", ha="left", color="red" if smoke else "0.3")
+    fig.subplots_adjust(left=0.1, right=0.98, top=0.88, bottom=0.2)
+    return fig
+
+
+def _geometric_mean(values: list[float]) -> float:
+    return float(np.exp(np.mean(np.log(values))))
+
+
+def _plot_adaptation(spec: Spec, smoke: bool) -> list[Path]:
+    data = load_ranges(spec, smoke)
+    return _save(ranges_figure(spec, data), spec.figure, smoke, data.missing)
+
+
+def ranges_figure(spec: Spec, data: FigureRanges) -> Any:
+    """The matplotlib Figure of Fig. 12: low-high bars per gait and knob on a log axis, 1 marked."""
+    smoke = data.smoke
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(adaptation.KNOBS), figsize=FIG_SIZE_IN, sharey=True)
+    rows = {gait: i for i, gait in enumerate(reversed(data.gaits))}
+    robots = {r.gait: r.robot for r in data.ranges}
+    for ax, knob in zip(axes, adaptation.KNOBS):
+        for gait, y in rows.items():
+            mine = [r for r in data.ranges if r.gait == gait and r.knob == knob]
+            feasible = [r for r in mine if math.isfinite(r.low) and math.isfinite(r.high) and 0 < r.low <= r.high]
+            if feasible:
+                low = _geometric_mean([r.low for r in feasible])
+                high = _geometric_mean([r.high for r in feasible])
+                ax.barh(y, high - low, left=low, height=0.5, color="C0" if robots[gait] == "biped" else "C1")
+                ax.plot([r.low for r in feasible] + [r.high for r in feasible], [y] * 2 * len(feasible),
+                        "k|", markersize=9)
+            infeasible = len(mine) - len(feasible)
+            if infeasible or not mine:
+                text = "not evaluated" if not mine else f"{infeasible} of {len(mine)} seeds: no range (fails at 1)"
+                ax.text(adaptation.MIN_FACTOR, y, text, va="center", fontsize=7, color="0.3")
+        ax.axvline(1.0, color="k", linewidth=1)
+        ax.set_xscale("log")
+        ax.set_xlim(adaptation.MIN_FACTOR * 0.8, adaptation.MAX_FACTOR * 1.25)
+        ax.set_xticks([0.1, 0.2, 0.5, 1, 2, 5], labels=["0.1", "0.2", "0.5", "1", "2", "5"])
+        ax.set_xlabel(f"{knob} factor (log scale)", fontsize=9)
+        ax.set_title(f"feedforward {knob}", fontsize=10)
+        ax.grid(alpha=0.3, axis="x")
+    axes[0].set_yticks(list(rows.values()), labels=list(rows))
+    fig.suptitle(_title(spec, smoke), fontsize=11, color="red" if smoke else "black")
+    per_gait = [len({r.seed for r in data.ranges if r.gait == gait}) for gait in data.gaits]
+    steps = "; ".join(f"{robot} {n:,}" for robot, n in data.steps.items())
+    footer = _footer(smoke, _seed_counts(per_gait, "gait", "top to bottom"), steps, data.commits, data.missing)
+    footer += ("\nbar: geometric means over seeds of the low and high factors, |: each seed's"
+               f"\nsearch: factors {adaptation.MIN_FACTOR:g}-{adaptation.MAX_FACTOR:g}; a gait holds when the robot "
+               f"does not fall and keeps >= {adaptation.SPEED_FRACTION:g} x its forward speed at 1 "
+               f"(and >= {adaptation.MIN_SPEED_M_S:g} m/s)")
+    fig.text(0.01, 0.01, footer, fontsize=6.5, va="bottom", ha="left", color="red" if smoke else "0.3")
+    fig.subplots_adjust(left=0.16, right=0.98, top=0.86, bottom=0.2, wspace=0.08)
+    return fig
+
+
+def _plot_snapshots(spec: Spec, smoke: bool) -> list[Path]:
+    """One repro.render filmstrip per gait, of the lowest-numbered complete seed's policy."""
+    configs = expand(spec, smoke=smoke)
+    written: list[Path] = []
+    for gait in dict.fromkeys(c.gait for c in configs):
+        mine = sorted((c for c in configs if c.gait == gait), key=lambda c: c.seed)
+        states = {c.name: run_state(run_dir(c)) for c in mine}
+        done = [c for c in mine if states[c.name].state == "done"]
+        if not done:
+            states_text = "; ".join(f"{name} ({state.describe()})" for name, state in states.items())
+            print(f"{spec.figure} {gait}: no complete run to render: {states_text}")
+            continue
+        from repro.render import render  # the simulator, only when there is a policy to show
+
+        out = paths.figures_dir() / f"{spec.figure}_{gait}{'_smoke' if smoke else ''}.png"
+        out.parent.mkdir(parents=True, exist_ok=True)
+        written += render(gait, run_dir(done[0]) / POLICY_FILE, out, None)
+        print(f"{spec.figure} {gait}: wrote {out} from {done[0].name}{' (' + SMOKE_LABEL + ')' if smoke else ''}")
+    return written

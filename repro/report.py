@@ -1,0 +1,530 @@
+"""`repro report`: claim by claim, do our cached runs reproduce the paper? (REPORT.md + REPORT.csv)
+
+Every number is computed here from the caches, through the same loaders as the figures. A claim is
+judged only on complete full-length runs; shortened (smoke) runs give numbers labelled
+"smoke only" and never earn "reproduced". The rules are constants below and are printed in the
+report, so a reader can check each verdict by hand from the numbers beside it.
+"""
+
+import csv
+import io
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from repro import adaptation, paths, stats
+from repro.cache import atomic_write_text
+from repro.errors import ReproError
+from repro.plots import FigureRanges, FigureRuns, SeedCurve, load_curves, load_ranges
+from repro.spec import load_spec
+
+THRESHOLD_FRACTION = 0.8  # threshold = lowest start + 80% of the way to the best final reward
+SAME_TOL = 0.10  # "almost the same": final rewards within 10% of the figure's reward span
+SAME_RATIO = (2 / 3, 3 / 2)  # ... and steps to threshold within a factor 1.5 of each other
+MUCH_LOWER = 0.25  # "much lower": at least 25% of the span below
+FAR_FEWER = 1.5  # "far fewer steps": the other method needs at least 1.5x as many
+SLOWER = 1.5  # Fig. 7 "markedly slower": at least 1.5x the steps of k_b 0.5 and 1
+EARLY_FRACTION = 0.1  # Fig. 7 "fast at first": reward at 10% of the training steps
+LEARNED_EP_LEN = 950.0  # of 1000 steps: the robot survives (nearly) the full episode
+BUDGETS = {"biped": 1_000_000, "a1": 3_000_000}  # paper Sec. V.B: steps within which every gait is learned
+NARROW = ("biped_march_walk", "biped_jump", "biped_hop")  # paper Sec. V.C: narrower adaptation ranges
+WIDE = ("biped_walk", "biped_level_walk")
+
+REPRODUCED, NOT_REPRODUCED, NOT_YET_RUN, SMOKE_ONLY = "reproduced", "not reproduced", "not yet run", "smoke only"
+
+
+# --- numbers of one curves figure ----------------------------------------------------------------
+
+@dataclass(frozen=True)
+class GroupStats:
+    """Per-seed numbers of one curve (arrays have one entry per complete seed)."""
+
+    final: np.ndarray
+    final_len: np.ndarray
+    start: np.ndarray
+    steps: np.ndarray  # steps to the threshold; a seed that never reaches it counts its last step
+    censored: int  # how many seeds never reached the threshold
+    early: np.ndarray
+
+
+@dataclass(frozen=True)
+class FigureStats:
+    runs: FigureRuns
+    low: float
+    best: float
+    threshold: float
+    groups: dict[str, GroupStats]
+
+    @property
+    def span(self) -> float:
+        return self.best - self.low
+
+
+def figure_stats(runs: FigureRuns) -> FigureStats:
+    """Final rewards, starts, steps to threshold and early rewards of every curve of a usable figure."""
+    smoothed = {g.label: [stats.moving_average(s.reward, runs.window) for s in g.seeds] for g in runs.groups}
+    finals = {g.label: np.array([stats.final_mean(s.timesteps, s.reward) for s in g.seeds]) for g in runs.groups}
+    starts = {g.label: np.array([s.reward[0] for s in g.seeds]) for g in runs.groups}
+    low = min(float(v.mean()) for v in starts.values())
+    best = max(float(v.mean()) for v in finals.values())
+    threshold = low + THRESHOLD_FRACTION * (best - low)
+    groups = {}
+    for g in runs.groups:
+        reached = [stats.steps_to_threshold(s.timesteps, y, threshold) for s, y in zip(g.seeds, smoothed[g.label])]
+        groups[g.label] = GroupStats(
+            final=finals[g.label], start=starts[g.label],
+            final_len=np.array([stats.final_mean(s.timesteps, s.ep_len) for s in g.seeds]),
+            steps=np.array([r if r is not None else s.timesteps[-1] for r, s in zip(reached, g.seeds)]),
+            censored=sum(r is None for r in reached),
+            early=np.array([stats.value_at(s.timesteps, y, EARLY_FRACTION * runs.steps)
+                            for s, y in zip(g.seeds, smoothed[g.label])]),
+        )
+    return FigureStats(runs, low, best, threshold, groups)
+
+
+# --- claims --------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Measure:
+    name: str
+    value: float | None
+    ci: stats.Interval | None = None
+    unit: str = ""
+    has_ci: bool = True  # False for numbers that get no interval (ratios to the span, counts)
+
+    def text(self) -> str:
+        if self.value is None:
+            return "n/a"
+        if not self.has_ci:
+            return f"{_num(self.value)}{self.unit}"
+        ci = "1 seed, no CI" if self.ci is None else f"95% CI [{_num(self.ci[0])}, {_num(self.ci[1])}]"
+        return f"{_num(self.value)}{self.unit} ({ci})"
+
+
+@dataclass(frozen=True)
+class Check:
+    rule: str
+    passed: bool
+
+
+@dataclass
+class Result:
+    verdict: str
+    source: str
+    measures: list[Measure] = field(default_factory=list)
+    checks: list[Check] = field(default_factory=list)
+    missing: list[str] = field(default_factory=list)
+    commits: set[str] = field(default_factory=set)
+
+
+@dataclass(frozen=True)
+class Claim:
+    number: int
+    text: str
+    evidence: str
+    figures: tuple[str, ...]
+    rule: str
+    judge: Callable[[dict[str, Any]], tuple[list[Measure], list[Check]]]
+
+
+def _num(x: float) -> str:
+    return f"{x:,.0f}" if abs(x) >= 100 else f"{x:.3g}"
+
+
+def _cell(text: str) -> str:
+    """A markdown table cell: a '|' in it (as in |a - b|) would end the cell."""
+    return text.replace("|", "\\|")
+
+
+def _checks(*items: Check | None) -> list[Check]:
+    """The checks that apply: a check on a CI is None (skipped) when a curve has one seed."""
+    return [c for c in items if c is not None]
+
+
+def _groups(s: FigureStats, *labels: str) -> list[GroupStats]:
+    """The named curves of a figure; a spec without them cannot be judged against the paper."""
+    absent = [label for label in labels if label not in s.groups]
+    if absent:
+        raise ReproError(
+            f"{s.runs.figure}: the report needs the curves {', '.join(labels)} but the spec has no "
+            f"{', '.join(absent)} (it has {', '.join(s.groups)}); "
+            f"restore the paper's grid in experiments/{s.runs.figure}.toml"
+        )
+    return [s.groups[label] for label in labels]
+
+
+def _claim1(data: dict[str, FigureStats]) -> tuple[list[Measure], list[Check]]:
+    measures, checks = [], []
+    for fig, s in data.items():
+        inl, ro = _groups(s, "INL", "INL-RO")
+        diff = float(inl.final.mean() - ro.final.mean())
+        ratio = float(ro.steps.mean() / inl.steps.mean())
+        measures += [
+            Measure(f"{fig}: final reward INL - INL-RO", diff, stats.difference_ci(inl.final, ro.final)),
+            Measure(f"{fig}: |INL - INL-RO| / reward span", abs(diff) / s.span, has_ci=False),
+            Measure(f"{fig}: steps to threshold INL-RO / INL", ratio, stats.ratio_ci(ro.steps, inl.steps)),
+        ]
+        checks += [
+            Check(f"{fig}: |final INL - INL-RO| = {_num(abs(diff))} <= {SAME_TOL:g} x span ({_num(SAME_TOL * s.span)})",
+                  abs(diff) <= SAME_TOL * s.span),
+            Check(f"{fig}: steps ratio INL-RO / INL = {ratio:.2f} in [{SAME_RATIO[0]:.2f}, {SAME_RATIO[1]:.2f}]",
+                  SAME_RATIO[0] <= ratio <= SAME_RATIO[1]),
+        ]
+    return measures, checks
+
+
+def _claim2(data: dict[str, FigureStats]) -> tuple[list[Measure], list[Check]]:
+    measures, checks = [], []
+    for fig, s in data.items():
+        iml, ro = _groups(s, "IML", "IML-RO")
+        gap = float(ro.final.mean() - iml.final.mean())
+        ci = stats.difference_ci(ro.final, iml.final)
+        measures += [
+            Measure(f"{fig}: final reward IML-RO - IML", gap, ci),
+            Measure(f"{fig}: (IML-RO - IML) / reward span", gap / s.span, has_ci=False),
+            Measure(f"{fig}: IML final episode length (1000 = never falls: standing still survives)",
+                    float(iml.final_len.mean()), stats.mean_ci(iml.final_len)),
+        ]
+        checks += _checks(
+            Check(f"{fig}: IML-RO - IML = {_num(gap)} >= {MUCH_LOWER:g} x span ({_num(MUCH_LOWER * s.span)})",
+                  gap >= MUCH_LOWER * s.span),
+            ci and Check(f"{fig}: final IML-RO - IML, 95% CI lower bound {_num(ci[0])} > 0", ci[0] > 0),
+        )
+    return measures, checks
+
+
+def _claim3(data: dict[str, FigureStats]) -> tuple[list[Measure], list[Check]]:
+    measures, checks, ratios = [], [], {}
+    for fig, s in data.items():
+        inl, ro = _groups(s, "INL", "IML-RO")
+        ratios[fig] = ratio = float(ro.steps.mean() / inl.steps.mean())
+        ratio_ci = stats.ratio_ci(ro.steps, inl.steps)
+        diff = float(inl.final.mean() - ro.final.mean())
+        diff_ci = stats.difference_ci(inl.final, ro.final)
+        measures += [
+            Measure(f"{fig}: steps to threshold IML-RO / INL", ratio, ratio_ci, "x"),
+            Measure(f"{fig}: final reward INL - IML-RO", diff, diff_ci),
+        ]
+        checks += _checks(
+            Check(f"{fig}: steps ratio IML-RO / INL = {ratio:.2f} >= {FAR_FEWER:g}", ratio >= FAR_FEWER),
+            ratio_ci and Check(f"{fig}: steps ratio, 95% CI lower bound {ratio_ci[0]:.2f} > 1", ratio_ci[0] > 1),
+            Check(f"{fig}: final INL - IML-RO = {_num(diff)} > 0", diff > 0),
+            diff_ci and Check(f"{fig}: final INL - IML-RO, 95% CI lower bound {_num(diff_ci[0])} > 0", diff_ci[0] > 0),
+        )
+    if {"fig5", "fig6"} <= set(ratios):
+        checks.append(Check(f"quadruped gain larger: ratio fig6 {ratios['fig6']:.2f} > fig5 {ratios['fig5']:.2f}",
+                            ratios["fig6"] > ratios["fig5"]))
+    return measures, checks
+
+
+def _claim4(data: dict[str, FigureStats]) -> tuple[list[Measure], list[Check]]:
+    s = data["fig7"]
+    wanted = ("0.1", "0.3", "0.5", "1", "1.2", "1.5")
+    g = dict(zip(wanted, _groups(s, *(f"k_b = {k}" for k in wanted))))
+    measures = []
+    for k, group in g.items():
+        never = f" ({group.censored} seed(s) never reached it)" if group.censored else ""
+        measures += [
+            Measure(f"k_b {k}: final reward", float(group.final.mean()), stats.mean_ci(group.final)),
+            Measure(f"k_b {k}: reward at {EARLY_FRACTION:g} x steps", float(group.early.mean()),
+                    stats.mean_ci(group.early)),
+            Measure(f"k_b {k}: steps to threshold{never}", float(group.steps.mean()), stats.mean_ci(group.steps)),
+        ]
+    final = {k: float(v.final.mean()) for k, v in g.items()}
+    early = {k: float(v.early.mean()) for k, v in g.items()}
+    steps = {k: float(v.steps.mean()) for k, v in g.items()}
+    tol = SAME_TOL * s.span
+    high_final, high_early = min(final["0.5"], final["1"]), min(early["0.5"], early["1"])
+    high_steps = max(steps["0.5"], steps["1"])
+    checks = [
+        *(Check(f"k_b {k} converges high: final {_num(final[k])} >= best {_num(s.best)} - {SAME_TOL:g} x span",
+                final[k] >= s.best - tol) for k in ("0.5", "1")),
+        *(Check(f"k_b {k} converges lower: final {_num(final[k])} <= min(k_b 0.5, 1) {_num(high_final)} - "
+                f"{SAME_TOL:g} x span", final[k] <= high_final - tol) for k in ("0.1", "0.3")),
+        *(Check(f"k_b {k} fast at first: reward at {EARLY_FRACTION:g} x steps {_num(early[k])} >= min(k_b 0.5, 1) "
+                f"{_num(high_early)} - {SAME_TOL:g} x span", early[k] >= high_early - tol) for k in ("0.1", "0.3")),
+        *(Check(f"k_b {k} markedly slower: steps {_num(steps[k])} >= {SLOWER:g} x max(k_b 0.5, 1) {_num(high_steps)}",
+                steps[k] >= SLOWER * high_steps) for k in ("1.2", "1.5")),
+    ]
+    return measures, checks
+
+
+def learned_step(seed: SeedCurve, window: int, baseline: float) -> float | None:
+    """First step at which the smoothed episode length >= LEARNED_EP_LEN and the smoothed reward
+    exceeds `baseline` (the untrained policy's reward); None if never."""
+    length = stats.moving_average(seed.ep_len, window)
+    reward = stats.moving_average(seed.reward, window)
+    hits = np.flatnonzero((length >= LEARNED_EP_LEN) & (reward > baseline))
+    return float(seed.timesteps[hits[0]]) if len(hits) else None
+
+
+def _claim5(data: dict[str, FigureStats]) -> tuple[list[Measure], list[Check]]:
+    measures, checks = [], []
+    for fig, s in data.items():
+        for group in s.runs.groups:
+            budget = BUDGETS[group.configs[0].robot]
+            baseline = float(s.groups[group.label].start.mean())
+            steps = [learned_step(seed, s.runs.window, baseline) for seed in group.seeds]
+            within = sum(x is not None and x <= budget for x in steps)
+            learned = np.array([x for x in steps if x is not None])
+            measures.append(Measure(f"{fig} {group.label}: steps to learned ({within} of {len(steps)} seeds within "
+                                    f"{budget:,})", float(learned.mean()) if len(learned) else None,
+                                    stats.mean_ci(learned), has_ci=len(learned) == len(steps)))
+            checks.append(Check(f"{fig} {group.label}: {within} of {len(steps)} seeds learned within {budget:,} steps",
+                                within == len(steps)))
+    return measures, checks
+
+
+def _widths(data: FigureRanges) -> dict[str, np.ndarray]:
+    """Per gait, per seed: ln(high / low) averaged over both knobs (0 for a knob with no range)."""
+    out = {}
+    for gait in data.gaits:
+        seeds = sorted({r.seed for r in data.ranges if r.gait == gait})
+        out[gait] = np.array([np.mean([_width(r.low, r.high) for r in data.ranges if r.gait == gait and r.seed == seed])
+                              for seed in seeds])
+    return out
+
+
+def _width(low: float, high: float) -> float:
+    return float(np.log(high / low)) if _feasible(low, high) else 0.0
+
+
+def _feasible(low: float, high: float) -> bool:
+    return bool(np.isfinite(low) and np.isfinite(high) and 0 < low <= 1 <= high and low < high)
+
+
+def _claim6(data: dict[str, FigureRanges]) -> tuple[list[Measure], list[Check]]:
+    d = data["fig12"]
+    measures, checks = [], []
+    for gait in d.gaits:
+        for knob in adaptation.KNOBS:
+            mine = [r for r in d.ranges if r.gait == gait and r.knob == knob]
+            ok = [r for r in mine if _feasible(r.low, r.high)]
+            lows, highs = np.array([r.low for r in ok]), np.array([r.high for r in ok])
+            if ok:
+                measures += [Measure(f"{gait} {knob}: low factor", float(lows.mean()), stats.mean_ci(lows)),
+                             Measure(f"{gait} {knob}: high factor", float(highs.mean()), stats.mean_ci(highs))]
+            checks.append(Check(f"{gait} {knob}: {len(ok)} of {len(mine)} seeds have a range with low <= 1 <= high, "
+                                "low < high", bool(mine) and len(ok) == len(mine)))
+    widths = _widths(d)
+    narrow, wide = [widths[g] for g in NARROW if g in widths], [widths[g] for g in WIDE if g in widths]
+    if len(narrow) < len(NARROW) or len(wide) < len(WIDE):
+        checks.append(Check(f"fig12 sources include {', '.join(NARROW + WIDE)}", False))
+        return measures, checks
+    diff = float(np.mean([w.mean() for w in wide]) - np.mean([w.mean() for w in narrow]))
+    def wide_minus_narrow(*g: np.ndarray) -> np.ndarray:  # each gait's seeds resampled on their own
+        gait_means = [a.mean(axis=1) for a in g]
+        return np.mean(gait_means[:len(wide)], axis=0) - np.mean(gait_means[len(wide):], axis=0)
+
+    ci = stats.stratified_bootstrap(wide + narrow, wide_minus_narrow)
+    interval = None if ci is None else (float(ci[0]), float(ci[1]))
+    for gait, w in widths.items():
+        measures.append(Measure(f"{gait}: ln(high/low), mean of both knobs", float(w.mean()), stats.mean_ci(w)))
+    measures.append(Measure("ln-width walk & level walk minus march walk, jump & hop", diff, interval))
+    checks += _checks(
+        Check(f"march walk, jump, hop narrower: width difference {diff:.3g} > 0", diff > 0),
+        interval and Check(f"width difference, 95% CI lower bound {interval[0]:.3g} > 0", interval[0] > 0),
+    )
+    return measures, checks
+
+
+SPAN_TEXT = "span = best final reward in the figure - lowest start (mean first logged reward) of any curve"
+
+CLAIMS = (
+    Claim(1, "INL and INL-RO learn almost the same (reference in the observation adds nothing to INL).",
+          "Sec. V.A obs. 1; Figs. 5, 6: the INL and INL-RO curves are almost the same.", ("fig5", "fig6"),
+          f"In both figures: |final INL - final INL-RO| <= {SAME_TOL:g} x span and steps-to-threshold ratio "
+          f"INL-RO / INL within [{SAME_RATIO[0]:.2f}, {SAME_RATIO[1]:.2f}].", _claim1),
+    Claim(2, "IML without RO converges to a much lower reward (the robot learns to stand still).",
+          "Sec. V.A obs. 2; Figs. 5, 6: the reward of IML converges to a much smaller value than IML-RO.",
+          ("fig5", "fig6"),
+          f"In both figures: final IML-RO - final IML >= {MUCH_LOWER:g} x span, and its 95% CI lies above 0 "
+          "(with >= 2 seeds). The IML episode length is shown (standing still survives the episode) but not judged.",
+          _claim2),
+    Claim(3, "INL reaches a given reward in far fewer steps than IML-RO, most of all on the quadruped; "
+             "INL stays higher after learning.",
+          "Sec. V.A obs. 3; Figs. 5, 6: INL spends much fewer time steps to achieve the same reward, "
+          "especially for the quadruped; INL maintains a higher reward at the post-learning stage.",
+          ("fig5", "fig6"),
+          f"In both figures: steps-to-threshold ratio IML-RO / INL >= {FAR_FEWER:g} with 95% CI above 1, and final "
+          "INL - final IML-RO > 0 with 95% CI above 0 (CIs with >= 2 seeds); and the ratio is larger in fig6 "
+          "(quadruped) than in fig5 (biped).", _claim3),
+    Claim(4, "k_b = 0.5 and 1 learn fast and converge high; 0.1 and 0.3 are fast at first, then lower; "
+             "1.2 and 1.5 are markedly slower.",
+          "Sec. V.A, action bounding; Fig. 7.", ("fig7",),
+          f"On seed means (CIs shown, not judged): k_b 0.5 and 1 end within {SAME_TOL:g} x span of the best final "
+          f"reward; k_b 0.1 and 0.3 end at least {SAME_TOL:g} x span below the lower of k_b 0.5 and 1, yet at "
+          f"{EARLY_FRACTION:g} x the training steps are no more than {SAME_TOL:g} x span below them; k_b 1.2 and 1.5 "
+          f"need >= {SLOWER:g} x the steps to threshold of the slower of k_b 0.5 and 1 (a curve that never reaches "
+          "the threshold counts its last step, so it is judged at least that slow).", _claim4),
+    Claim(5, "All biped gaits are learned within 1M steps and all quadruped gaits within 3M steps.",
+          "Sec. V.B; Figs. 8, 9: 1 million (biped) and 3 million (quadruped) steps are enough to learn all gaits.",
+          ("fig8", "fig9"),
+          f"A seed has learned its gait at the first logged step where its smoothed mean episode length is >= "
+          f"{LEARNED_EP_LEN:g} of 1000 steps (it survives the episode) and its smoothed reward exceeds the gait's "
+          "baseline: the mean first logged reward, i.e. the untrained policy (feedforward plus near-zero random "
+          "feedback), since no feedforward-only evaluation is cached. Reproduced if every seed of every gait has "
+          f"learned within {BUDGETS['biped']:,} (biped) / {BUDGETS['a1']:,} (quadruped) steps.", _claim5),
+    Claim(6, "Every gait has a feasible adaptation range; biped march walk, jump and hop have narrower ones.",
+          "Sec. V.C; Fig. 12: for all gaits a feasible range exists (as low as 0.2, as high as 4); biped march "
+          "walking, jumping and hopping have smaller ranges.", ("fig12",),
+          "Every gait, knob (period, amplitude) and seed has a range with low <= 1 <= high and low < high; and the mean "
+          "log-width ln(high/low) (averaged over both knobs, then seeds, then gaits) of biped walk and level walk "
+          "exceeds that of march walk, jump and hop, with a stratified-bootstrap 95% CI (per gait) above 0 when "
+          "there are >= 2 seeds.", _claim6),
+)
+
+
+def _load(figure: str, smoke: bool) -> FigureRuns | FigureRanges:
+    spec = load_spec(figure)
+    return load_ranges(spec, smoke) if spec.kind == "adaptation" else load_curves(spec, smoke)
+
+
+def _prepared(data: FigureRuns | FigureRanges) -> FigureStats | FigureRanges:
+    return figure_stats(data) if isinstance(data, FigureRuns) else data
+
+
+def judge(claim: Claim, cache: dict[tuple[str, bool], Any]) -> Result:
+    """Verdict of one claim: full runs if complete, else smoke runs ('smoke only'), else 'not yet run'."""
+    def data(smoke: bool) -> dict[str, Any]:
+        return {f: cache.setdefault((f, smoke), _load(f, smoke)) for f in claim.figures}
+
+    full, smoke = data(False), data(True)
+    missing = [f"{f}: {item}" for f, d in full.items() for item in d.missing]
+    for source, label in ((full, "full runs"), (smoke, "SHORTENED (smoke) runs")):
+        if all(d.complete for d in source.values()):
+            measures, checks = claim.judge({f: _prepared(d) for f, d in source.items()})
+            if source is full:
+                verdict = REPRODUCED if all(c.passed for c in checks) else NOT_REPRODUCED
+            else:
+                verdict = SMOKE_ONLY
+            return Result(verdict, label, measures, checks, missing, {c for d in source.values() for c in d.commits})
+    for source, label in ((full, "full runs"), (smoke, "SHORTENED (smoke) runs")):
+        label += ", incomplete: provisional"
+        if all(d.usable for d in source.values()):
+            measures, checks = claim.judge({f: _prepared(d) for f, d in source.items()})
+            return Result(NOT_YET_RUN, label, measures, checks, missing, {c for d in source.values() for c in d.commits})
+    return Result(NOT_YET_RUN, "none", missing=missing)
+
+
+# --- writing -------------------------------------------------------------------------------------
+
+def _figure_table(s: FigureStats) -> list[str]:
+    runs = s.runs
+    lines = [
+        f"### {runs.figure}{' (SHORTENED smoke runs)' if runs.smoke else ''}"
+        f"{'' if runs.complete else f' - incomplete ({len(runs.missing)} runs not done): provisional'}",
+        "",
+        f"Reward span {_num(s.low)} to {_num(s.best)}; threshold {_num(s.threshold)} "
+        f"(= {_num(s.low)} + {THRESHOLD_FRACTION:g} x span); smoothing: trailing mean of {runs.window} logged "
+        f"iterations ({runs.window * runs.steps_per_row:,} steps); {runs.steps:,} steps per run.",
+        "",
+        "| curve | seeds | final reward | steps to threshold | reward at "
+        f"{EARLY_FRACTION:g} x steps |",
+        "|---|---|---|---|---|",
+    ]
+    for group in runs.groups:
+        g = s.groups[group.label]
+        never = f", {g.censored} never reached it (counted at last step)" if g.censored else ""
+        final, steps, early = (Measure("", float(v.mean()), stats.mean_ci(v)).text() for v in (g.final, g.steps, g.early))
+        lines.append(f"| {group.label} | {len(group.seeds)} | {final} | {steps}{never} | {early} |")
+    return lines + [""]
+
+
+def _markdown(results: list[tuple[Claim, Result]], figures: list[FigureStats]) -> str:
+    commits = sorted({c for _, r in results for c in r.commits})
+    out = [
+        "# Claims report: do our runs reproduce the paper?",
+        "",
+        "Written by `repro report` from the run cache (results/); every number is computed from cached runs "
+        "(no number is typed by hand). Commit(s) of the runs used: " + (", ".join(commits) or "none") + ".",
+        "",
+        "## Summary",
+        "",
+        "| # | claim | figures | verdict | numbers from |",
+        "|---|---|---|---|---|",
+    ]
+    for c, r in results:
+        out.append(f"| {c.number} | {_cell(c.text)} | {', '.join(c.figures)} | **{r.verdict}** | {r.source} |")
+    out += [
+        "",
+        "## Definitions",
+        "",
+        f"- Reward per episode: a run's curve.csv, one row per PPO iteration; rows in which no episode ended (NaN) "
+        "are dropped. Only complete runs (meta.json status complete, policy.zip, readable curve) are used; "
+        "corrupt, partial and missing runs are listed, never used.",
+        "- Smoothed curve: trailing moving average over the figure's `[plot] smoothing` logged iterations.",
+        f"- Final reward: mean of the unsmoothed rows in the last {stats.FINAL_FRACTION:.0%} of a run's steps, per seed.",
+        f"- Threshold (per figure): lowest start + {THRESHOLD_FRACTION:g} x span, where {SPAN_TEXT} (seed means). "
+        "Steps to threshold: first step at which a seed's smoothed curve reaches it (linear interpolation "
+        "between logged rows); a seed that never does counts its last step.",
+        f"- 95% CIs: percentile bootstrap over seeds, {stats.BOOTSTRAP_RESAMPLES} resamples, RNG seed "
+        f"{stats.BOOTSTRAP_SEED} (reports are reproducible); differences and ratios between curves resample each "
+        "curve's seeds independently (stratified). One seed: no CI, and checks on CIs are skipped.",
+        "- Effect sizes: difference of final means; ratio of mean steps to threshold.",
+        "",
+        "## Verdict rules",
+        "",
+        f"- **{REPRODUCED}**: the full-length runs of every figure the claim uses are complete and every check holds.",
+        f"- **{NOT_REPRODUCED}**: those runs are complete and at least one check fails.",
+        f"- **{SMOKE_ONLY}**: the full runs are incomplete but the shortened (smoke) runs are complete; their numbers "
+        "are shown, labelled, and never count as reproduced.",
+        f"- **{NOT_YET_RUN}**: neither is complete; the missing full runs are listed. Numbers, if shown, come from "
+        "the runs that are complete and are provisional.",
+        "",
+        "## Claims",
+        "",
+    ]
+    for claim, r in results:
+        out += [
+            f"### Claim {claim.number}: {claim.text}",
+            "",
+            f"- Paper's evidence: {claim.evidence}",
+            f"- Rule: {claim.rule}",
+            f"- Verdict: **{r.verdict}** (numbers from: {r.source})",
+            "",
+        ]
+        if r.checks:
+            out += ["Checks:", ""] + [f"- [{'x' if c.passed else ' '}] {c.rule}" for c in r.checks] + [""]
+        if r.measures:
+            out += ["| measure | our number |", "|---|---|"]
+            out += [f"| {_cell(m.name)} | {m.text()} |" for m in r.measures] + [""]
+        if r.missing:
+            out += [f"Full runs not complete ({len(r.missing)}):", ""] + [f"- {m}" for m in r.missing] + [""]
+    if figures:
+        out += ["## Numbers per figure", ""]
+        for s in figures:
+            out += _figure_table(s)
+    return "\n".join(out).rstrip() + "\n"
+
+
+def _csv(results: list[tuple[Claim, Result]]) -> str:
+    handle = io.StringIO()
+    writer = csv.writer(handle, lineterminator="\n")
+    writer.writerow(["claim", "verdict", "source", "kind", "name", "value", "ci_low", "ci_high", "passed"])
+    for claim, r in results:
+        rows = [["check", c.rule, "", "", "", c.passed] for c in r.checks]
+        rows += [["measure", m.name, m.value, *(m.ci or ("", "")), ""] for m in r.measures]
+        for row in rows or [["", "", "", "", "", ""]]:
+            writer.writerow([claim.number, r.verdict, r.source, *row])
+    return handle.getvalue()
+
+
+def write_report() -> None:
+    """Judge every claim from the caches; write REPORT.md and REPORT.csv into paths.figures_dir()."""
+    cache: dict[tuple[str, bool], Any] = {}
+    results = [(claim, judge(claim, cache)) for claim in CLAIMS]
+    figures = []
+    for figure in dict.fromkeys(f for f, _ in cache):
+        usable = [cache[figure, smoke] for smoke in (False, True) if cache[figure, smoke].usable]
+        if usable and isinstance(usable[0], FigureRuns):
+            figures.append(figure_stats(usable[0]))
+    out_dir = paths.figures_dir()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out_dir / "REPORT.md", _markdown(results, figures))
+    atomic_write_text(out_dir / "REPORT.csv", _csv(results))
+    for claim, r in results:
+        print(f"claim {claim.number}: {r.verdict} ({r.source})")
+    print(f"wrote {out_dir / 'REPORT.md'} and {out_dir / 'REPORT.csv'}")

@@ -1,0 +1,408 @@
+"""Experiment specs (experiments/<figure>.toml) and their expansion into one RunConfig per run.
+
+A spec is validated completely before anything runs, so a typo in the 18th k_b value fails in a
+second, not after 17 minutes of training: every message names the file, the key, the bad value
+and what is allowed.
+"""
+
+import re
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from repro import paths
+from repro.errors import ReproError
+from repro.tomlfile import check_keys, closest, expect_number, read_toml
+
+PPO_FILE = paths.DATA_DIR / "ppo.toml"
+KINDS = ("curves", "adaptation", "snapshots")
+METHODS = ("IML", "IML-RO", "INL", "INL-RO")
+FEEDBACK_ONLY = ("IML", "IML-RO")  # a = a_fb: k_b plays no part, so these expand once per seed
+FEEDBACK_ONLY_K_B = 1.0
+K_B_RANGE = (0.0, 2.0)  # paper Sec. IV.C: a_ff and a_fb are both in [-1, 1], so k_b in [0, 2]
+CURVE_BY = ("method", "k_b", "gait")
+FULL_CHECKPOINT_EVERY = 100_000  # timesteps: at most ~100 s of work lost to a crash at ~1000 steps/s
+DEFAULT_SEEDS = 3
+DEFAULT_SMOKE_SEEDS = 1
+
+_CURVES_REQUIRED = {"title", "kind", "robot", "gaits", "methods", "k_b", "steps", "smoke"}
+_CURVES_OPTIONAL = {"reward", "seeds", "ppo", "plot"}
+_DERIVED_REQUIRED = {"title", "kind", "source"}
+_DERIVED_OPTIONAL = {"plot"}
+_SMOKE_REQUIRED = {"steps"}
+_SMOKE_OPTIONAL = {"seeds", "ppo"}
+_PLOT_KEYS = {"curve_by", "smoothing"}
+
+# Ranges of the numeric PPO settings; the type of each setting is that of its default in ppo.toml.
+_PPO_RANGES: dict[str, tuple[float | None, float | None]] = {
+    "batch_size": (2, None),
+    "buffer_size": (2, None),
+    "n_epochs": (1, None),
+    "n_envs": (1, None),
+    "learning_rate": (1e-12, None),
+    "clip_range": (1e-12, None),
+    "max_grad_norm": (1e-12, None),
+    "gamma": (0.0, 1.0),
+    "gae_lambda": (0.0, 1.0),
+    "ent_coef": (0.0, None),
+    "vf_coef": (0.0, None),
+}
+# Values repro/train.py can build (it may import this table so that the two never disagree).
+PPO_CHOICES: dict[str, tuple[Any, ...]] = {
+    "lr_schedule": ("constant", "linear"),
+    "activation": ("tanh", "relu", "silu", "elu"),
+    "normalize_observations": (False,),  # observations are SI units; normalising is not implemented
+}
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything that decides one training run; its dict (minus figure and name) is the cache key.
+
+    `ppo` holds the fully merged settings (ppo.toml, then the spec's [ppo], then [smoke.ppo]), so a
+    run folder's config.json alone says how the run was trained.
+    """
+
+    figure: str
+    name: str
+    robot: str
+    gait: str
+    method: str
+    k_b: float
+    reward: str
+    steps: int
+    seed: int
+    ppo: dict[str, Any]
+    smoke: bool
+    checkpoint_every: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "RunConfig":
+        """Inverse of to_dict; a dict with missing or extra fields raises ValueError (a stale file)."""
+        names = {f.name for f in fields(cls)}
+        if set(data) != names:
+            raise ValueError(f"run config fields {sorted(data)} differ from {sorted(names)}")
+        return cls(**{**data, "k_b": float(data["k_b"]), "ppo": dict(data["ppo"])})
+
+
+@dataclass(frozen=True)
+class Smoke:
+    """The CI-sized version of a curves spec: same grid, fewer steps and seeds, smaller PPO batches."""
+
+    steps: int
+    seeds: int
+    ppo: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One figure's experiment. Derived kinds (adaptation, snapshots) train nothing of their own:
+    they evaluate the policies of their `sources`, so running them runs the sources' grids."""
+
+    figure: str
+    path: Path
+    title: str
+    kind: str
+    plot: dict[str, Any]
+    robot: str = ""
+    gaits: tuple[str, ...] = ()
+    methods: tuple[str, ...] = ()
+    k_b: tuple[float, ...] = ()
+    reward: str | None = None
+    steps: int = 0
+    seeds: int = DEFAULT_SEEDS
+    ppo: dict[str, Any] | None = None
+    smoke: Smoke | None = None
+    sources: tuple["Spec", ...] = ()
+
+
+def figure_names() -> list[str]:
+    """The paper's figures with a spec in experiments/, in figure order (fig5 before fig10)."""
+    return sorted((p.stem for p in paths.EXPERIMENTS_DIR.glob("*.toml")), key=_natural_key)
+
+
+def _natural_key(name: str) -> list[Any]:
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", name)]
+
+
+def spec_path(figure: str, relative_to: Path | None = None) -> Path:
+    """A figure name (fig5) or a spec file's path; an unknown name suggests the closest figure."""
+    if figure.endswith(".toml") or "/" in figure:
+        path = Path(figure)
+        if relative_to is not None and not path.is_absolute():
+            path = relative_to / path
+        if not path.is_file():
+            raise ReproError(f"{path}: spec file not found")
+        return path
+    path = paths.EXPERIMENTS_DIR / f"{figure}.toml"
+    if not path.is_file():
+        names = figure_names()
+        raise ReproError(
+            f"unknown figure '{figure}'{closest(figure, names)}; figures: {', '.join(names) or '(none)'}; "
+            "or give the path of a spec file (ending in .toml)"
+        )
+    return path
+
+
+def load_spec(figure: str) -> Spec:
+    """Load and fully validate a spec by figure name or path (its sources too)."""
+    return _load(spec_path(figure), chain=())
+
+
+def _load(path: Path, chain: tuple[Path, ...]) -> Spec:
+    raw = read_toml(path)
+    where = str(path)
+    if "kind" not in raw:
+        raise ReproError(f"{where}: missing required key 'kind'; allowed: {', '.join(KINDS)}")
+    kind = raw["kind"]
+    if kind not in KINDS:
+        hint = closest(str(kind), KINDS) if isinstance(kind, str) else ""
+        raise ReproError(f"{where}: key 'kind' = {kind!r}{hint}; allowed: {', '.join(KINDS)}")
+    title = raw.get("title")
+    if not isinstance(title, str) or not title.strip():
+        raise ReproError(f"{where}: key 'title' = {title!r}; allowed: a non-empty string")
+    plot = _plot(where, raw.get("plot", {}))
+    if kind != "curves":
+        check_keys(where, raw, _DERIVED_REQUIRED, _DERIVED_OPTIONAL)
+        sources = _sources(where, path, raw["source"], chain + (path.resolve(),))
+        return Spec(figure=path.stem, path=path, title=title, kind=kind, plot=plot, sources=sources)
+
+    check_keys(where, raw, _CURVES_REQUIRED, _CURVES_OPTIONAL)
+    robot = _robot(where, raw["robot"])
+    gaits = _gaits(where, raw["gaits"], robot)
+    reward = _reward(where, raw["reward"]) if "reward" in raw else None
+    methods = _string_list(where, "methods", raw["methods"], METHODS)
+    k_b = _k_b(where, raw["k_b"])
+    ppo = merge_ppo(where, "ppo", load_ppo_defaults(), raw.get("ppo", {}))
+    steps = _count(where, "steps", raw["steps"])
+    _check_steps(where, "steps", steps, ppo)
+    seeds = _count(where, "seeds", raw.get("seeds", DEFAULT_SEEDS))
+    smoke = _smoke(where, raw["smoke"], ppo)
+    return Spec(
+        figure=path.stem, path=path, title=title, kind=kind, plot=plot, robot=robot, gaits=gaits,
+        methods=methods, k_b=k_b, reward=reward, steps=steps, seeds=seeds, ppo=ppo, smoke=smoke,
+    )
+
+
+def _sources(where: str, path: Path, value: Any, chain: tuple[Path, ...]) -> tuple[Spec, ...]:
+    names = [value] if isinstance(value, str) else value
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+        raise ReproError(f"{where}: key 'source' = {value!r}; allowed: a figure name or a list of figure names")
+    sources = []
+    for name in names:
+        try:
+            source_path = spec_path(name, relative_to=path.parent)
+        except ReproError as exc:
+            raise ReproError(f"{where}: key 'source' = {name!r}: {exc}") from None
+        if source_path.resolve() in chain:
+            raise ReproError(f"{where}: key 'source' = {name!r} refers back to this spec (a cycle)")
+        source = _load(source_path, chain)
+        if source.kind != "curves":
+            raise ReproError(
+                f"{where}: key 'source' = {name!r} is a '{source.kind}' spec; allowed: specs of kind 'curves' "
+                "(the ones that train policies)"
+            )
+        sources.append(source)
+    return tuple(sources)
+
+
+def _string_list(where: str, key: str, value: Any, allowed: tuple[str, ...] | list[str]) -> tuple[str, ...]:
+    if not isinstance(value, list) or not value:
+        raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: a non-empty list of {', '.join(allowed)}")
+    for item in value:
+        if item not in allowed:
+            hint = closest(item, allowed) if isinstance(item, str) else ""
+            raise ReproError(f"{where}: key '{key}' has value {item!r}{hint}; allowed: {', '.join(allowed)}")
+        if value.count(item) > 1:
+            raise ReproError(f"{where}: key '{key}' lists {item!r} twice; each value gives runs of its own")
+    return tuple(value)
+
+
+def _robot(where: str, value: Any) -> str:
+    from repro.robots import robot_names
+
+    names = robot_names()
+    if value not in names:
+        hint = closest(value, names) if isinstance(value, str) else ""
+        raise ReproError(f"{where}: key 'robot' = {value!r}{hint}; allowed: {', '.join(names)}")
+    return value
+
+
+def _gaits(where: str, value: Any, robot: str) -> tuple[str, ...]:
+    from repro.feedforward import gait_names, load_gait
+
+    gaits = _string_list(where, "gaits", value, gait_names())
+    for gait in gaits:
+        try:
+            gait_robot = load_gait(gait).robot
+        except ReproError as exc:
+            raise ReproError(f"{where}: key 'gaits' has value {gait!r}, whose gait file is invalid: {exc}") from None
+        if gait_robot != robot:
+            mine = [g for g in gait_names() if g.startswith(f"{robot}_")]
+            raise ReproError(
+                f"{where}: key 'gaits' has value {gait!r}, a gait of robot '{gait_robot}', but robot = '{robot}'; "
+                f"allowed for '{robot}': {', '.join(mine) or 'see repro gait list'}"
+            )
+    return gaits
+
+
+def _reward(where: str, value: Any) -> str:
+    from repro.rewards import mix_names
+
+    names = mix_names()
+    if value not in names:
+        hint = closest(value, names) if isinstance(value, str) else ""
+        raise ReproError(f"{where}: key 'reward' = {value!r}{hint}; allowed: {', '.join(names)}")
+    return value
+
+
+def _k_b(where: str, value: Any) -> tuple[float, ...]:
+    low, high = K_B_RANGE
+    if not isinstance(value, list) or not value:
+        raise ReproError(f"{where}: key 'k_b' = {value!r}; allowed: a non-empty list of numbers in [{low}, {high}]")
+    k_b = tuple(expect_number(where, "k_b", v, low, high) for v in value)
+    if len(set(k_b)) != len(k_b):
+        raise ReproError(f"{where}: key 'k_b' = {value!r} lists a value twice; each value gives runs of its own")
+    return k_b
+
+
+def _count(where: str, key: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: a whole number >= 1")
+    return value
+
+
+def _check_steps(where: str, key: str, steps: int, ppo: dict[str, Any]) -> None:
+    if steps < ppo["buffer_size"]:
+        raise ReproError(
+            f"{where}: key '{key}' = {steps} is less than one PPO update (buffer_size = {ppo['buffer_size']}); "
+            f"allowed: >= {ppo['buffer_size']}"
+        )
+
+
+def _smoke(where: str, value: Any, ppo: dict[str, Any]) -> Smoke:
+    swhere = f"{where}: [smoke]"
+    if not isinstance(value, dict):
+        raise ReproError(f"{where}: key 'smoke' must be a table ([smoke] with steps, seeds, [smoke.ppo])")
+    check_keys(swhere, value, _SMOKE_REQUIRED, _SMOKE_OPTIONAL)
+    smoke_ppo = merge_ppo(where, "smoke.ppo", ppo, value.get("ppo", {}))
+    steps = _count(swhere, "steps", value["steps"])
+    _check_steps(swhere, "steps", steps, smoke_ppo)
+    return Smoke(steps=steps, seeds=_count(swhere, "seeds", value.get("seeds", DEFAULT_SMOKE_SEEDS)), ppo=smoke_ppo)
+
+
+def _plot(where: str, value: Any) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise ReproError(f"{where}: key 'plot' must be a table ([plot] with {', '.join(sorted(_PLOT_KEYS))})")
+    pwhere = f"{where}: [plot]"
+    check_keys(pwhere, value, set(), _PLOT_KEYS)
+    if "curve_by" in value and value["curve_by"] not in CURVE_BY:
+        curve_by = value["curve_by"]
+        hint = closest(curve_by, CURVE_BY) if isinstance(curve_by, str) else ""
+        raise ReproError(f"{pwhere}: key 'curve_by' = {curve_by!r}{hint}; allowed: {', '.join(CURVE_BY)}")
+    if "smoothing" in value:
+        _count(pwhere, "smoothing", value["smoothing"])
+    return dict(value)
+
+
+def load_ppo_defaults() -> dict[str, Any]:
+    """repro/data/ppo.toml: the paper's PPO settings plus the ones it leaves out."""
+    return read_toml(PPO_FILE)
+
+
+def merge_ppo(where: str, table: str, base: dict[str, Any], overrides: Any) -> dict[str, Any]:
+    """`base` updated by a spec's [ppo] table; each value must have its default's type and range."""
+    if not isinstance(overrides, dict):
+        raise ReproError(f"{where}: key '{table}' must be a table of PPO settings")
+    merged = dict(base)
+    for key, value in overrides.items():
+        if key not in base:
+            raise ReproError(
+                f"{where}: [{table}] unknown key '{key}'{closest(key, base)}; allowed keys (from {PPO_FILE}): "
+                f"{', '.join(sorted(base))}"
+            )
+        merged[key] = _ppo_value(f"{where}: [{table}]", key, value, base[key])
+    if merged["batch_size"] > merged["buffer_size"]:
+        raise ReproError(
+            f"{where}: [{table}] batch_size = {merged['batch_size']} exceeds buffer_size = {merged['buffer_size']}; "
+            "allowed: batch_size <= buffer_size (a minibatch is part of one update's samples)"
+        )
+    if merged["buffer_size"] % merged["n_envs"]:
+        raise ReproError(
+            f"{where}: [{table}] buffer_size = {merged['buffer_size']} is not a multiple of n_envs = {merged['n_envs']}; "
+            "allowed: buffer_size = n_steps * n_envs"
+        )
+    return merged
+
+
+def _ppo_value(where: str, key: str, value: Any, default: Any) -> Any:
+    """`value` checked against its default's type, PPO_CHOICES and _PPO_RANGES."""
+    choices = PPO_CHOICES.get(key)
+    if choices is not None and (type(value) is not type(default) or value not in choices):
+        shown = [str(c).lower() if isinstance(c, bool) else str(c) for c in choices]
+        hint = closest(value, shown) if isinstance(value, str) else ""
+        raise ReproError(f"{where}: key '{key}' = {value!r}{hint}; allowed: {', '.join(shown)}")
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: true or false")
+        return value
+    if isinstance(default, (int, float)):
+        low, high = _PPO_RANGES.get(key, (None, None))
+        number = expect_number(where, key, value, low, high)
+        if isinstance(default, int):
+            if not isinstance(value, int):
+                raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: a whole number")
+            return value
+        return number
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: a string")
+        return value
+    if not isinstance(value, list) or not value or not all(
+        isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value
+    ):
+        raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: a non-empty list of layer widths (whole numbers > 0)")
+    return list(value)
+
+
+def run_name(method: str, k_b: float, gait: str, seed: int, smoke: bool) -> str:
+    """Readable run name, e.g. INL_kb0.5_biped_stepping_s0; IML runs carry no k_b (it is unused)."""
+    kb = "" if method in FEEDBACK_ONLY else f"_kb{k_b:g}"
+    return f"{method}{kb}_{gait}_s{seed}{'_smoke' if smoke else ''}"
+
+
+def expand(spec: Spec, smoke: bool = False, seeds: int | None = None) -> list[RunConfig]:
+    """The grid gaits x methods x k_b x seeds as RunConfigs; derived specs give their sources' runs.
+
+    `seeds` overrides the spec's seed count (seeds 0..n-1). IML/IML-RO expand once per gait and
+    seed with k_b recorded as 1.0, since their action is a = a_fb.
+    """
+    if spec.sources:
+        return [run for source in spec.sources for run in expand(source, smoke, seeds)]
+    assert spec.ppo is not None and spec.smoke is not None
+    if smoke:
+        steps, n_seeds, ppo = spec.smoke.steps, spec.smoke.seeds, spec.smoke.ppo
+        checkpoint_every = ppo["buffer_size"]
+    else:
+        steps, n_seeds, ppo, checkpoint_every = spec.steps, spec.seeds, spec.ppo, FULL_CHECKPOINT_EVERY
+    if seeds is not None:
+        n_seeds = seeds
+    from repro.feedforward import load_gait
+
+    runs = []
+    for gait in spec.gaits:
+        reward = spec.reward or load_gait(gait).reward
+        for method in spec.methods:
+            for k_b in (FEEDBACK_ONLY_K_B,) if method in FEEDBACK_ONLY else spec.k_b:
+                for seed in range(n_seeds):
+                    runs.append(
+                        RunConfig(
+                            figure=spec.figure, name=run_name(method, k_b, gait, seed, smoke), robot=spec.robot,
+                            gait=gait, method=method, k_b=k_b, reward=reward, steps=steps, seed=seed,
+                            ppo=dict(ppo), smoke=smoke, checkpoint_every=checkpoint_every,
+                        )
+                    )
+    return runs

@@ -1,0 +1,127 @@
+"""The statistics behind the figures and the report, as small pure functions of numpy arrays.
+
+Seeds are few (3 in the specs), so every interval is a percentile bootstrap over seeds with a fixed
+RNG seed: the same caches always give the same report. Comparisons between curves resample each
+curve's seeds independently (a stratified bootstrap, as rliable recommends), never pairing seed 0
+of one method with seed 0 of another, since their seeds share nothing but a number.
+"""
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+BOOTSTRAP_RESAMPLES = 2000
+BOOTSTRAP_SEED = 0
+CI_LEVEL = 0.95
+FINAL_FRACTION = 0.1  # "final reward" = mean over the last 10% of a run's training steps
+GRID_POINTS = 200
+
+Interval = tuple[float, float]
+
+
+def moving_average(values: np.ndarray, window: int) -> np.ndarray:
+    """Trailing mean of the last `window` points (fewer at the start).
+
+    Trailing, not centred, so a smoothed curve never "knows" rewards logged later: steps-to-threshold
+    read off it cannot be earlier than the data allow.
+    """
+    values = np.asarray(values, dtype=float)
+    if window < 1:
+        raise ValueError(f"window must be >= 1, got {window}")
+    sums = np.cumsum(np.insert(values, 0, 0.0))
+    ends = np.arange(1, len(values) + 1)
+    starts = np.maximum(ends - window, 0)
+    return (sums[ends] - sums[starts]) / (ends - starts)
+
+
+def align(curves: Sequence[tuple[np.ndarray, np.ndarray]], points: int = GRID_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """Seeds' (timesteps, values) curves linearly interpolated onto one grid over their common span.
+
+    Seeds log at different steps once NaN rows (no episode ended) are dropped, so averaging row by
+    row would mix different training times. Returns (grid, matrix of shape seeds x grid).
+    """
+    if not curves or any(len(x) == 0 for x, _ in curves):
+        raise ValueError("every curve needs at least one point")
+    start = max(float(x[0]) for x, _ in curves)
+    stop = min(float(x[-1]) for x, _ in curves)
+    if start > stop:
+        raise ValueError(f"curves share no span of timesteps (latest start {start:g} > earliest end {stop:g})")
+    grid = np.linspace(start, stop, points) if stop > start else np.array([start])
+    return grid, np.array([np.interp(grid, x, y) for x, y in curves])
+
+
+def stratified_bootstrap(
+    groups: Sequence[np.ndarray],
+    statistic: Callable[..., np.ndarray],
+    resamples: int = BOOTSTRAP_RESAMPLES,
+    level: float = CI_LEVEL,
+    seed: int = BOOTSTRAP_SEED,
+) -> np.ndarray | None:
+    """Percentile CI of `statistic` with each group's seeds (axis 0) resampled on their own.
+
+    `statistic(*samples)` gets one array per group of shape (resamples, seeds, ...) and returns
+    shape (resamples, ...). None when a group has a single seed: one seed says nothing about spread.
+    Returns an array whose first axis is (low, high).
+    """
+    arrays = [np.asarray(g, dtype=float) for g in groups]
+    if any(len(a) < 2 for a in arrays):
+        return None
+    rng = np.random.default_rng(seed)
+    samples = [a[rng.integers(0, len(a), size=(resamples, len(a)))] for a in arrays]
+    values = statistic(*samples)
+    alpha = (1 - level) / 2
+    return np.quantile(values, [alpha, 1 - alpha], axis=0)
+
+
+def mean_ci(values: np.ndarray) -> Interval | None:
+    """95% CI of the mean over seeds (values: one number per seed)."""
+    ci = stratified_bootstrap([values], lambda a: a.mean(axis=1))
+    return None if ci is None else (float(ci[0]), float(ci[1]))
+
+
+def curve_ci(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Pointwise 95% CI of the seed mean of aligned curves (seeds x grid), for the shaded band."""
+    ci = stratified_bootstrap([matrix], lambda a: a.mean(axis=1))
+    return None if ci is None else (ci[0], ci[1])
+
+
+def difference_ci(a: np.ndarray, b: np.ndarray) -> Interval | None:
+    """95% CI of mean(a) - mean(b), a and b from independent runs."""
+    ci = stratified_bootstrap([a, b], lambda x, y: x.mean(axis=1) - y.mean(axis=1))
+    return None if ci is None else (float(ci[0]), float(ci[1]))
+
+
+def ratio_ci(a: np.ndarray, b: np.ndarray) -> Interval | None:
+    """95% CI of mean(a) / mean(b) (b > 0, e.g. steps to a threshold)."""
+    ci = stratified_bootstrap([a, b], lambda x, y: x.mean(axis=1) / y.mean(axis=1))
+    return None if ci is None else (float(ci[0]), float(ci[1]))
+
+
+def steps_to_threshold(timesteps: np.ndarray, smoothed: np.ndarray, threshold: float) -> float | None:
+    """First training step at which a smoothed curve reaches `threshold`, None if it never does.
+
+    Linear interpolation between the last point below and the first at or above the threshold, so
+    the answer does not jump by a whole logging interval when the threshold moves a little.
+    """
+    timesteps, smoothed = np.asarray(timesteps, dtype=float), np.asarray(smoothed, dtype=float)
+    above = np.flatnonzero(smoothed >= threshold)
+    if len(above) == 0:
+        return None
+    i = int(above[0])
+    if i == 0:
+        return float(timesteps[0])
+    x0, x1, y0, y1 = timesteps[i - 1], timesteps[i], smoothed[i - 1], smoothed[i]
+    return float(x0 + (threshold - y0) / (y1 - y0) * (x1 - x0))
+
+
+def final_mean(timesteps: np.ndarray, values: np.ndarray, fraction: float = FINAL_FRACTION) -> float:
+    """Mean of the points in the last `fraction` of the run's steps (the last point is always in)."""
+    timesteps, values = np.asarray(timesteps, dtype=float), np.asarray(values, dtype=float)
+    if len(values) == 0:
+        raise ValueError("an empty curve has no final value")
+    return float(values[timesteps >= timesteps[-1] * (1 - fraction)].mean())
+
+
+def value_at(timesteps: np.ndarray, values: np.ndarray, step: float) -> float:
+    """A curve's value at `step` (linear interpolation; held flat outside the logged span)."""
+    return float(np.interp(step, np.asarray(timesteps, dtype=float), np.asarray(values, dtype=float)))

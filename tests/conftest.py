@@ -1,0 +1,60 @@
+"""Shared test set-up: outputs go to temporary folders; the CLI is driven as a user would drive it."""
+
+import os
+import subprocess
+import sys
+import textwrap
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+from repro.paths import ROOT
+
+
+@pytest.fixture(autouse=True)
+def _isolated_outputs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """No test reads or writes the checkout's results/ or paper_figures/."""
+    monkeypatch.setenv("REPRO_RESULTS", str(tmp_path / "results"))
+    monkeypatch.setenv("REPRO_FIGURES", str(tmp_path / "figures"))
+
+
+def run_repro(*args: str, results: Path | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
+    """`python -m repro.cli ARGS` in a fresh process (the real entry point), output captured."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    if results is not None:
+        env["REPRO_RESULTS"] = str(results)
+        env["REPRO_FIGURES"] = str(results.parent / "figures")
+    return subprocess.run(
+        [sys.executable, "-m", "repro.cli", *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout
+    )
+
+
+@pytest.fixture(scope="session")
+def repro() -> Callable[..., subprocess.CompletedProcess]:
+    return run_repro
+
+
+@pytest.fixture
+def hold_lock() -> Iterator[Callable[[Path], subprocess.Popen]]:
+    """Start another process that holds a run's lock until the test kills it (or it is killed at the end)."""
+    holders: list[subprocess.Popen] = []
+
+    def start(folder: Path) -> subprocess.Popen:
+        code = textwrap.dedent(f"""
+            import time
+            from pathlib import Path
+            from repro.cache import run_lock
+            with run_lock(Path({str(folder)!r})):
+                print("locked", flush=True)
+                time.sleep(120)
+        """)
+        holder = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, stdout=subprocess.PIPE, text=True)
+        holders.append(holder)
+        assert holder.stdout.readline() == "locked\n"
+        return holder
+
+    yield start
+    for holder in holders:
+        holder.kill()
+        holder.wait()

@@ -1,0 +1,266 @@
+"""Figures from synthetic run folders written the way the trainer writes them, in a tmp results dir."""
+
+import io
+import math
+import os
+import subprocess
+import struct
+import sys
+import time
+import types
+import zipfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from repro import adaptation, paths, plots
+from repro.paths import ROOT
+from repro.cache import (
+    CONFIG_FILE, CURVE_FILE, META_FILE, POLICY_FILE, atomic_write_bytes, atomic_write_json, atomic_write_text, run_dir,
+)
+from repro.spec import RunConfig, expand, load_spec
+
+CURVE_HEADER = "timesteps,ep_rew_mean,ep_rew_std,ep_len_mean,episodes,failures,wall_s,steps_per_s\n"
+COMMIT = "0123456789abcdef0123456789abcdef01234567"
+
+
+def write_run(config: RunConfig, rewards: Sequence[float], lengths: Sequence[float] | None = None) -> Path:
+    """A complete run folder: config, meta (complete), one curve row per PPO iteration, a policy zip."""
+    folder = run_dir(config)
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(folder / CONFIG_FILE, {"config": config.to_dict()})
+    atomic_write_json(folder / META_FILE, {"status": "complete", "git_commit": COMMIT, "git_dirty": False})
+    lengths = [1000.0] * len(rewards) if lengths is None else lengths
+    step = config.ppo["buffer_size"]
+    rows = [f"{(i + 1) * step},{r},1.0,{n},4,0,{i},1000" for i, (r, n) in enumerate(zip(rewards, lengths))]
+    atomic_write_text(folder / CURVE_FILE, CURVE_HEADER + "\n".join(rows) + "\n")
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w") as archive:
+        archive.writestr("policy.pth", b"weights")
+    atomic_write_bytes(folder / POLICY_FILE, buffer.getvalue())
+    return folder
+
+
+def rows(config: RunConfig) -> int:
+    """How many curve rows a run of this length logs (one per buffer, the last one may overshoot)."""
+    return math.ceil(config.steps / config.ppo["buffer_size"])
+
+
+def ramp(n: int, top: float, tau: float, start: float = 0.0, seed: int = 0, noise: float = 5.0) -> list[float]:
+    """start -> top with time constant tau (in rows), plus a little seeded noise."""
+    i = np.arange(n)
+    rng = np.random.default_rng(seed)
+    return list(start + (top - start) * (1 - np.exp(-i / tau)) + rng.normal(0, noise, n))
+
+
+def write_figure(figure: str, curve: Callable[[RunConfig], list[float]], smoke: bool = False,
+                 skip: Callable[[RunConfig], bool] = lambda c: False,
+                 lengths: Callable[[RunConfig], list[float] | None] = lambda c: None) -> list[RunConfig]:
+    configs = expand(load_spec(figure), smoke=smoke)
+    for config in configs:
+        if not skip(config):
+            write_run(config, curve(config), lengths(config))
+    return configs
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    return struct.unpack(">II", data[16:24])
+
+
+def _texts(fig) -> str:
+    legend = [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()]
+    return "\n".join(legend + [t.get_text() for t in fig.texts] + [ax.get_title() for ax in fig.axes])
+
+
+# --- curves --------------------------------------------------------------------------------------
+
+def test_fig7_with_a_missing_run_a_nan_row_and_a_corrupt_curve(capsys: pytest.CaptureFixture) -> None:
+    spec = load_spec("fig7")
+    configs = write_figure("fig7", lambda c: ramp(rows(c), 1000, 3 + 5 * c.k_b, seed=c.seed),
+                           skip=lambda c: c.k_b == 1.5 and c.seed == 2)
+    nan_run = next(c for c in configs if c.k_b == 0.5 and c.seed == 1)
+    folder = run_dir(nan_run)
+    lines = (folder / CURVE_FILE).read_text().splitlines()
+    lines[4] = lines[4].split(",")[0] + ",nan,nan,nan,0,0,4,1000"  # an iteration in which no episode ended
+    atomic_write_text(folder / CURVE_FILE, "\n".join(lines) + "\n")
+    corrupt = next(c for c in configs if c.k_b == 1.2 and c.seed == 0)
+    atomic_write_text(run_dir(corrupt) / CURVE_FILE, CURVE_HEADER + "20480,1.0,1.0\n")
+
+    started = time.perf_counter()
+    written = plots.plot_figure(spec, smoke=False)
+    elapsed = time.perf_counter() - started
+
+    assert elapsed < 5.0
+    assert written == [paths.figures_dir() / "fig7.png", paths.figures_dir() / "fig7.pdf"]
+    assert png_size(written[0]) == (900, 560)
+    assert written[1].read_bytes()[:5] == b"%PDF-"
+    out = capsys.readouterr().out
+    assert "fig7: 2 run(s) not plotted" in out
+    assert "INL_kb1.5_biped_stepping_s2 (missing)" in out
+    assert "INL_kb1.2_biped_stepping_s0 (corrupt (curve.csv: line 2 has 3 fields" in out
+
+    runs = plots.load_curves(spec, smoke=False)
+    by_label = {g.label: g for g in runs.groups}
+    assert [len(by_label[f"k_b = {k:g}"].seeds) for k in spec.k_b] == [3, 3, 3, 3, 2, 2]
+    nan_seed = next(s for s in by_label["k_b = 0.5"].seeds if s.seed == 1)
+    assert len(nan_seed.timesteps) == rows(nan_run) - 1 and 4 * 20480 not in nan_seed.timesteps
+    grid, mean, band = plots.mean_curve(by_label["k_b = 0.5"], runs.window)
+    assert np.isfinite(mean).all() and band is not None and (band[0] <= mean + 1e-9).all()
+    assert grid[0] == 20480 and grid[-1] == rows(nan_run) * 20480
+    text = _texts(plots.curves_figure(spec, runs))
+    assert "k_b = 1.5 (2 seeds)" in text and "k_b = 0.1 (3 seeds)" in text
+    assert "not plotted (2 runs)" in text and "full runs" in text and "0123456789" in text
+    ylabel = plots.curves_figure(spec, runs).axes[0].get_ylabel()
+    assert "trailing mean of 5 logged iterations = 102,400 steps" in ylabel
+
+
+def test_seed_mean_of_seeds_logged_on_different_steps() -> None:
+    """Seeds' curves are interpolated onto one grid before averaging, so a dropped row shifts nothing."""
+    spec = load_spec("fig7")
+    configs = [c for c in expand(spec) if c.k_b == 1.0]
+    n = rows(configs[0])
+    for config in configs:
+        write_run(config, [1000.0 * i / (n - 1) for i in range(n)])
+    lines = (run_dir(configs[0]) / CURVE_FILE).read_text().splitlines()
+    del lines[10]
+    atomic_write_text(run_dir(configs[0]) / CURVE_FILE, "\n".join(lines) + "\n")
+    group = next(g for g in plots.load_curves(spec, smoke=False).groups if g.label == "k_b = 1")
+    grid, mean, band = plots.mean_curve(group, window=1)
+    expected = 1000.0 * (grid / 20480 - 1) / (n - 1)  # the same straight line for every seed
+    assert mean == pytest.approx(expected)
+    assert band[0] == pytest.approx(expected) and band[1] == pytest.approx(expected)
+
+
+def test_one_smoke_seed_is_labelled_shortened_and_has_no_ci(capsys: pytest.CaptureFixture) -> None:
+    spec = load_spec("fig5")
+    write_figure("fig5", lambda c: [10.0, 20.0], smoke=True, skip=lambda c: c.method == "IML")
+    written = plots.plot_figure(spec, smoke=True)
+    assert [p.name for p in written] == ["fig5_smoke.png", "fig5_smoke.pdf"]
+    assert png_size(written[0]) == (900, 560)
+    assert not (paths.figures_dir() / "fig5.png").exists()
+    runs = plots.load_curves(spec, smoke=True)
+    fig = plots.curves_figure(spec, runs)
+    text = _texts(fig)
+    assert "INL (1 seed, no CI)" in text and "IML-RO (1 seed, no CI)" in text
+    assert "SHORTENED (smoke) RUN" in fig.axes[0].get_title()
+    assert "SHORTENED (smoke) RUN: not the paper's training length" in text
+    assert "steps per run: 2,048" in text and "seeds: 1 per curve" in text
+    assert len(fig.axes[0].collections) == 0  # no CI band from one seed
+    assert "IML_biped_stepping_s0_smoke (missing)" in capsys.readouterr().out
+
+
+def test_no_runs_at_all_still_draws_a_figure_saying_so(capsys: pytest.CaptureFixture) -> None:
+    spec = load_spec("fig8")
+    written = plots.plot_figure(spec, smoke=False)
+    assert png_size(written[0]) == (900, 560)
+    fig = plots.curves_figure(spec, plots.load_curves(spec, smoke=False))
+    assert any(t.get_text() == "no complete runs yet" for t in fig.axes[0].texts)
+    out = capsys.readouterr().out
+    assert "fig8: 15 run(s) not plotted" in out and "INL_kb0.5_biped_hop_s2 (missing)" in out
+
+
+def test_cli_plot_fig7_imports_no_simulator(tmp_path: Path) -> None:
+    """The real entry point, with -X importtime listing every module the command imported."""
+    write_figure("fig7", lambda c: ramp(rows(c), 1000, 5, seed=c.seed), smoke=True)
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    started = time.perf_counter()
+    done = subprocess.run([sys.executable, "-X", "importtime", "-m", "repro.cli", "plot", "fig7", "--smoke"],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    elapsed = time.perf_counter() - started
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "fig7: wrote" in done.stdout and "SHORTENED (smoke) RUN" in done.stdout
+    imported = {line.split("|")[-1].strip() for line in done.stderr.splitlines() if line.startswith("import time:")}
+    assert not {"pybullet", "torch", "stable_baselines3"} & imported
+    assert png_size(tmp_path / "figures" / "fig7_smoke.png") == (900, 560)
+    assert elapsed < 20.0
+
+
+def test_cli_plot_unknown_figure_exits_2(repro) -> None:
+    done = repro("plot", "fig77")
+    assert done.returncode == 2 and "unknown figure 'fig77'" in done.stderr
+
+
+# --- Fig. 12 -------------------------------------------------------------------------------------
+
+def write_range(config: RunConfig, period: tuple[float, float], amplitude: tuple[float, float],
+                settings: dict | None = None) -> Path:
+    """range.csv + config.json as repro.adaptation writes them, for one source run."""
+    out = adaptation.output_dir(run_dir(config))
+    out.mkdir(parents=True, exist_ok=True)
+    lines = ["knob,low,high,gait,robot,source_run,smoke"]
+    for knob, (low, high) in (("period", period), ("amplitude", amplitude)):
+        lines.append(f"{knob},{low},{high},{config.gait},{config.robot},{run_dir(config).name},{config.smoke}")
+    atomic_write_text(out / "range.csv", "\n".join(lines) + "\n")
+    atomic_write_json(out / CONFIG_FILE, {"source_run": run_dir(config).name, "source_config": config.to_dict(),
+                                          "settings": settings or adaptation.settings(config.smoke)})
+    return out
+
+
+def test_fig12_bars_missing_infeasible_stale_and_corrupt(capsys: pytest.CaptureFixture) -> None:
+    spec = load_spec("fig12")
+    configs = expand(spec)
+    for config in configs:
+        write_run(config, [1.0, 2.0])
+        if config.gait == "a1_pronk" and config.seed == 2:
+            continue
+        write_range(config, (0.5, 2.0), (float("nan"), float("nan")) if config.gait == "biped_hop" else (0.3, 3.0))
+    stale = next(c for c in configs if c.gait == "a1_trot" and c.seed == 0)
+    write_range(stale, (0.5, 2.0), (0.5, 2.0), settings={**adaptation.settings(False), "bisect_tol": 0.5})
+    corrupt = next(c for c in configs if c.gait == "a1_pace" and c.seed == 1)
+    atomic_write_text(adaptation.output_dir(run_dir(corrupt)) / "range.csv", "knob,low\nperiod,0.5\n")
+
+    written = plots.plot_figure(spec, smoke=False)
+    assert png_size(written[0]) == (900, 560)
+    out = capsys.readouterr().out
+    assert "fig12: 3 run(s) not plotted" in out
+    assert "INL_kb0.5_a1_pronk_s2 (not evaluated yet)" in out
+    assert "INL_kb0.5_a1_trot_s0 (stale range" in out
+    assert "INL_kb0.5_a1_pace_s1 (corrupt range.csv" in out
+
+    data = plots.load_ranges(spec, smoke=False)
+    assert len(data.ranges) == 2 * (len(configs) - 3)
+    walk = [r for r in data.ranges if r.gait == "biped_walk" and r.knob == "amplitude"]
+    assert [(r.low, r.high) for r in walk] == [(0.3, 3.0)] * 3
+    fig = plots.ranges_figure(spec, data)
+    assert [ax.get_xscale() for ax in fig.axes] == ["log", "log"]
+    assert any(line.get_xdata()[0] == 1.0 for line in fig.axes[0].lines)  # factor 1 marked
+    texts = [t.get_text() for ax in fig.axes for t in ax.texts]
+    assert "3 of 3 seeds: no range (fails at 1)" in texts  # biped_hop amplitude
+    bars = {round(p.get_y() + p.get_height() / 2): (p.get_x(), p.get_x() + p.get_width()) for p in fig.axes[1].patches}
+    row = list(reversed(data.gaits)).index("biped_walk")
+    assert bars[row] == pytest.approx((0.3, 3.0))
+
+
+def test_fig12_smoke_with_nothing_evaluated(capsys: pytest.CaptureFixture) -> None:
+    written = plots.plot_figure(load_spec("fig12"), smoke=True)
+    assert [p.name for p in written] == ["fig12_smoke.png", "fig12_smoke.pdf"]
+    out = capsys.readouterr().out
+    assert "fig12: 9 run(s) not plotted" in out and "INL_kb0.5_biped_walk_s0_smoke (source run missing)" in out
+
+
+# --- Figs. 10/11 ---------------------------------------------------------------------------------
+
+def test_snapshots_render_the_first_complete_seed_of_each_gait(monkeypatch: pytest.MonkeyPatch,
+                                                               capsys: pytest.CaptureFixture) -> None:
+    calls = []
+
+    def fake_render(gait: str, policy: Path | None, out: Path | None, animation: str | None) -> list[Path]:
+        calls.append((gait, policy, out, animation))
+        return [out]
+
+    monkeypatch.setitem(sys.modules, "repro.render", types.SimpleNamespace(render=fake_render))
+    configs = expand(load_spec("fig11"))
+    trot = [c for c in configs if c.gait == "a1_trot"]
+    write_run(trot[1], [1.0])
+    write_run(trot[2], [1.0])
+    written = plots.plot_figure(load_spec("fig11"), smoke=False)
+    out_png = paths.figures_dir() / "fig11_a1_trot.png"
+    assert calls == [("a1_trot", run_dir(trot[1]) / POLICY_FILE, out_png, None)]
+    assert written == [out_png]
+    out = capsys.readouterr().out
+    assert "fig11 a1_pace: no complete run to render: INL_kb0.5_a1_pace_s0 (missing)" in out
+    assert f"wrote {out_png} from {trot[1].name}" in out

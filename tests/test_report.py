@@ -1,0 +1,169 @@
+"""Verdicts of the claims report on synthetic curves built to reproduce, or not reproduce, each claim."""
+
+import csv
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_plots import ramp, rows, write_range, write_run
+
+from repro import paths, report
+from repro.plots import SeedCurve
+from repro.spec import RunConfig, expand, load_spec
+
+NARROW = {"biped_march_walk", "biped_jump", "biped_hop"}
+Curve = Callable[[RunConfig], list[float]]
+
+
+def stepping(fail: bool) -> Curve:
+    """Figs. 5/6: INL = INL-RO fast and high, IML-RO slow (slower on the quadruped), IML low.
+    With fail: INL-RO ends lower, IML as high as IML-RO, IML-RO as fast as INL."""
+    def curve(c: RunConfig) -> list[float]:
+        n, s = rows(c), c.seed
+        slow = 12 if c.robot == "biped" else 20
+        shapes = {
+            "INL": (1000, 3), "INL-RO": (500 if fail else 1000, 3),
+            "IML-RO": (1000, 3) if fail else (900, slow), "IML": (900, slow) if fail else (300, 5),
+        }
+        top, tau = shapes[c.method]
+        return ramp(n, top, tau, seed=s + 10 * len(c.method))
+    return curve
+
+
+def kb_curves(fail: bool) -> Curve:
+    """Fig. 7: 0.5/1 fast and high; 0.1/0.3 fast but lower; 1.2/1.5 slow. With fail: all the same."""
+    def curve(c: RunConfig) -> list[float]:
+        shapes = {0.1: (700, 1), 0.3: (720, 1), 0.5: (1000, 3), 1.0: (990, 3)}
+        top, tau = (1000, 3) if fail else shapes.get(c.k_b, (1000, 15))
+        return ramp(rows(c), top, tau, seed=c.seed)
+    return curve
+
+
+def survives(fail_gait: str | None) -> Callable[[RunConfig], list[float]]:
+    """Episode lengths: 100 rising to the full 1000 steps within 10 logged iterations (not for fail_gait)."""
+    def lengths(c: RunConfig) -> list[float]:
+        top = 600.0 if c.gait == fail_gait else 1000.0
+        return [min(top, 100.0 + 100.0 * i) for i in range(rows(c))]
+    return lengths
+
+
+def write_curves(figure: str, curve: Curve, lengths: Callable[[RunConfig], list[float] | None] = lambda c: None,
+                 smoke: bool = False, skip: Callable[[RunConfig], bool] = lambda c: False) -> None:
+    for config in expand(load_spec(figure), smoke=smoke):
+        if not skip(config):
+            write_run(config, curve(config), lengths(config))
+
+
+def write_ranges(fail: bool) -> None:
+    """Fig. 12: walk and level walk 0.3-3, march walk/jump/hop 0.7-1.4, quadruped 0.5-2; fail: hop has no range."""
+    for config in expand(load_spec("fig12")):
+        if config.gait in NARROW:
+            span = (math.nan, math.nan) if fail and config.gait == "biped_hop" else (0.7, 1.4)
+        else:
+            span = (0.3, 3.0) if config.robot == "biped" else (0.5, 2.0)
+        write_range(config, span, span)
+
+
+def write_everything(fail: bool) -> None:
+    for figure in ("fig5", "fig6"):
+        write_curves(figure, stepping(fail))
+    write_curves("fig7", kb_curves(fail))
+    for figure in ("fig8", "fig9"):
+        write_curves(figure, lambda c: ramp(rows(c), 1000, 4, start=50, seed=c.seed),
+                     survives("biped_hop" if fail else None))
+    write_ranges(fail)
+
+
+def verdicts() -> dict[int, report.Result]:
+    cache: dict = {}
+    return {claim.number: report.judge(claim, cache) for claim in report.CLAIMS}
+
+
+def measure(result: report.Result, name: str) -> report.Measure:
+    return next(m for m in result.measures if m.name == name)
+
+
+def test_every_claim_reproduced_on_curves_built_to_reproduce(capsys: pytest.CaptureFixture) -> None:
+    write_everything(fail=False)
+    results = verdicts()
+    failed = {n: [c.rule for c in r.checks if not c.passed] for n, r in results.items()}
+    assert {n: r.verdict for n, r in results.items()} == dict.fromkeys(range(1, 7), report.REPRODUCED), failed
+    assert all(r.source == "full runs" for r in results.values())
+    gap = measure(results[2], "fig5: final reward IML-RO - IML")
+    last = np.arange(44, 49)  # the rows at >= 90% of 1,003,520 steps
+    expected = np.mean(900 * (1 - np.exp(-last / 12))) - np.mean(300 * (1 - np.exp(-last / 5)))
+    assert gap.value == pytest.approx(expected, abs=8)  # noise: sd 5 per row, 15 rows per mean
+    assert gap.ci is not None and gap.ci[0] < gap.value < gap.ci[1]
+    ratio5 = measure(results[3], "fig5: steps to threshold IML-RO / INL").value
+    ratio6 = measure(results[3], "fig6: steps to threshold IML-RO / INL").value
+    assert 1.5 < ratio5 < ratio6
+    assert measure(results[6], "biped_walk amplitude: high factor").value == pytest.approx(3.0)
+
+    report.write_report()
+    md = (paths.figures_dir() / "REPORT.md").read_text()
+    assert md.count("| **reproduced** | full runs |") == 6 and md.count("- Verdict: **reproduced**") == 6
+    assert "threshold" in md and "## Verdict rules" in md and "0123456789" in md
+    table = list(csv.DictReader((paths.figures_dir() / "REPORT.csv").open()))
+    assert {row["claim"] for row in table} == {str(n) for n in range(1, 7)}
+    assert {row["verdict"] for row in table} == {report.REPRODUCED}
+    assert "claim 4: reproduced (full runs)" in capsys.readouterr().out
+
+
+def test_every_claim_not_reproduced_on_curves_built_against_it() -> None:
+    write_everything(fail=True)
+    results = verdicts()
+    assert {n: r.verdict for n, r in results.items()} == dict.fromkeys(range(1, 7), report.NOT_REPRODUCED)
+    failing = {n: [c.rule for c in r.checks if not c.passed] for n, r in results.items()}
+    assert any(rule.startswith("fig5: |final INL - INL-RO|") for rule in failing[1])
+    assert any(rule.startswith("fig6: IML-RO - IML") for rule in failing[2])
+    assert any(rule.startswith("fig5: steps ratio IML-RO / INL") for rule in failing[3])
+    assert any("markedly slower" in rule for rule in failing[4])
+    assert failing[5] == ["fig8 biped_hop: 0 of 3 seeds learned within 1,000,000 steps"]
+    assert "biped_hop amplitude: 0 of 3 seeds have a range with low <= 1 <= high, low < high" in failing[6]
+
+
+def test_kb_claim_fails_when_small_k_b_converges_as_high(tmp_path: Path) -> None:
+    write_curves("fig7", lambda c: ramp(rows(c), 1000, 1 if c.k_b < 0.5 else 3 if c.k_b <= 1 else 15, seed=c.seed))
+    result = report.judge(report.CLAIMS[3], {})
+    assert result.verdict == report.NOT_REPRODUCED
+    assert [c.rule.split(":")[0] for c in result.checks if not c.passed] == ["k_b 0.1 converges lower",
+                                                                           "k_b 0.3 converges lower"]
+
+
+def test_smoke_runs_give_smoke_only_never_reproduced() -> None:
+    for figure in ("fig5", "fig6"):
+        write_curves(figure, stepping(False), smoke=True)
+    results = verdicts()
+    assert [results[n].verdict for n in (1, 2, 3)] == [report.SMOKE_ONLY] * 3
+    assert results[1].source == "SHORTENED (smoke) runs"
+    assert results[1].measures and results[1].missing[0] == "fig5: IML_biped_stepping_s0 (missing)"
+    assert [results[n].verdict for n in (4, 5, 6)] == [report.NOT_YET_RUN] * 3
+
+
+def test_missing_runs_mean_not_yet_run_listing_them_with_provisional_numbers() -> None:
+    write_curves("fig7", kb_curves(False), skip=lambda c: c.k_b == 1.2 and c.seed == 1)
+    result = report.judge(report.CLAIMS[3], {})
+    assert result.verdict == report.NOT_YET_RUN
+    assert result.missing == ["fig7: INL_kb1.2_biped_stepping_s1 (missing)"]
+    assert result.source == "full runs, incomplete: provisional" and result.measures
+
+
+def test_learned_step_needs_full_episodes_and_reward_above_baseline() -> None:
+    t = np.arange(1.0, 7.0) * 100
+    reward, length = np.array([5.0, 5, 20, 20, 20, 20]), np.array([100.0, 1000, 1000, 1000, 1000, 1000])
+    seed = SeedCurve(0, t, reward=reward, ep_len=length)
+    assert report.learned_step(seed, window=1, baseline=10.0) == 300.0  # at 200 steps the reward is not above 10
+    assert report.learned_step(seed, window=2, baseline=15.0) == 400.0  # smoothed reward at 300 steps: 12.5
+    assert report.learned_step(seed, window=1, baseline=30.0) is None
+
+
+def test_cli_report_on_an_empty_cache(repro, tmp_path: Path) -> None:
+    done = repro("report", results=tmp_path / "results")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.count("not yet run") == 6
+    md = (tmp_path / "figures" / "REPORT.md").read_text()
+    assert "fig9: INL_kb0.5_a1_pronk_s2 (missing)" in md
+    assert "fig12: INL_kb0.5_biped_hop_s0 (source run missing)" in md
+    assert (tmp_path / "figures" / "REPORT.csv").read_text().startswith("claim,verdict,source,kind,name,value")

@@ -1,0 +1,167 @@
+"""Spec validation (real bad files through the real CLI) and grid expansion."""
+
+from pathlib import Path
+
+import pytest
+
+from repro.errors import ReproError
+from repro.spec import FULL_CHECKPOINT_EVERY, RunConfig, expand, figure_names, load_ppo_defaults, load_spec
+
+GOOD = """\
+title = "test spec"
+kind = "curves"
+robot = "biped"
+gaits = ["biped_walk"]
+methods = ["IML", "INL"]
+k_b = [0.1, 0.5]
+steps = 40960
+seeds = 2
+
+[ppo]
+learning_rate = 1e-4
+
+[plot]
+curve_by = "method"
+
+[smoke]
+steps = 2048
+
+[smoke.ppo]
+buffer_size = 1024
+batch_size = 256
+"""
+
+
+def write(tmp_path: Path, text: str, name: str = "myfig.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+# (edit of GOOD, substrings the message must contain: the key, the bad value, what is allowed)
+BAD = {
+    "unknown key": (("methods = ", "metods = "), ["unknown key 'metods'", "did you mean 'methods'", "allowed keys"]),
+    "unknown method": (('"IML", "INL"', '"IML", "IMX"'), ["'methods'", "'IMX'", "IML, IML-RO, INL, INL-RO"]),
+    "k_b out of range": (("[0.1, 0.5]", "[0.1, 2.5]"), ["'k_b'", "2.5", "[0.0, 2.0]"]),
+    "k_b twice": (("[0.1, 0.5]", "[0.5, 0.5]"), ["'k_b'", "twice"]),
+    "unknown gait": (('["biped_walk"]', '["biped_wlak"]'), ["'gaits'", "'biped_wlak'", "did you mean 'biped_walk'"]),
+    "gait of other robot": (('["biped_walk"]', '["a1_trot"]'), ["'gaits'", "'a1_trot'", "robot 'a1'", "biped_walk"]),
+    "unknown robot": (('robot = "biped"', 'robot = "bipod"'), ["'robot'", "'bipod'", "did you mean 'biped'", "a1"]),
+    "unknown reward": (('seeds = 2', 'seeds = 2\nreward = "wallk"'), ["'reward'", "'wallk'", "did you mean 'walk'", "hop_pronk"]),
+    "unknown kind": (('kind = "curves"', 'kind = "curve"'), ["'kind'", "'curve'", "curves, adaptation, snapshots"]),
+    "unknown ppo key": (("learning_rate = 1e-4", "learnin_rate = 1e-4"), ["[ppo]", "'learnin_rate'", "did you mean 'learning_rate'"]),
+    "ppo wrong type": (("learning_rate = 1e-4", 'batch_size = "big"'), ["'batch_size'", "'big'", "number"]),
+    "ppo out of range": (("learning_rate = 1e-4", "gamma = 1.5"), ["'gamma'", "1.5", "[0.0, 1.0]"]),
+    "ppo unknown choice": (("learning_rate = 1e-4", 'activation = "selu"'), ["'activation'", "'selu'", "tanh, relu, silu, elu"]),
+    "ppo unsupported setting": (("learning_rate = 1e-4", "normalize_observations = true"), ["'normalize_observations'", "True", "false"]),
+    "smoke batch > buffer": (("batch_size = 256", "batch_size = 4096"), ["smoke.ppo", "batch_size = 4096", "buffer_size = 1024"]),
+    "steps zero": (("steps = 40960", "steps = 0"), ["'steps'", "0", ">= 1"]),
+    "steps below one update": (("steps = 2048", "steps = 100"), ["[smoke]", "'steps'", "100", "buffer_size = 1024"]),
+    "seeds not a count": (("seeds = 2", "seeds = 1.5"), ["'seeds'", "1.5", "whole number"]),
+    "plot curve_by": (('curve_by = "method"', 'curve_by = "seed"'), ["[plot]", "'curve_by'", "'seed'", "method, k_b, gait"]),
+    "no smoke table": (("[smoke]\nsteps = 2048\n\n[smoke.ppo]\nbuffer_size = 1024\nbatch_size = 256\n", ""), ["missing", "smoke"]),
+    "toml syntax": (("seeds = 2", "seeds = = 2"), ["TOML syntax error", "line 8"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_spec_exits_2_with_a_message_naming_file_key_value_allowed(case: str, tmp_path: Path, repro) -> None:
+    (old, new), expected = BAD[case]
+    assert old in GOOD
+    path = write(tmp_path, GOOD.replace(old, new, 1))
+    result = repro("run", str(path), "--smoke", results=tmp_path / "results")
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr
+    message = result.stderr.strip()
+    assert "\n" not in message, "one paragraph"
+    assert str(path) in message
+    for part in expected:
+        assert part in message
+    assert not (tmp_path / "results").exists(), "nothing runs before the spec is valid"
+
+
+def test_good_spec_is_accepted(tmp_path: Path) -> None:
+    spec = load_spec(str(write(tmp_path, GOOD)))
+    assert spec.figure == "myfig" and spec.ppo["learning_rate"] == 1e-4
+
+
+def test_unknown_figure_suggests_the_closest(repro, tmp_path: Path) -> None:
+    result = repro("run", "fig55", results=tmp_path / "results")
+    assert result.returncode == 2
+    assert "unknown figure 'fig55'" in result.stderr and "did you mean 'fig5'" in result.stderr
+
+
+def test_derived_spec_with_unknown_source(tmp_path: Path) -> None:
+    path = write(tmp_path, 'title = "x"\nkind = "snapshots"\nsource = "fig88"\n')
+    with pytest.raises(ReproError, match=r"myfig.toml: key 'source' = 'fig88': unknown figure 'fig88'"):
+        load_spec(str(path))
+
+
+def test_every_paper_figure_spec_is_valid() -> None:
+    assert figure_names() == ["fig5", "fig6", "fig7", "fig8", "fig9", "fig10", "fig11", "fig12"]
+    for figure in figure_names():
+        load_spec(figure)
+
+
+@pytest.mark.parametrize(
+    ("figure", "runs"),
+    [("fig5", 4 * 3), ("fig6", 4 * 3), ("fig7", 6 * 3), ("fig8", 5 * 3), ("fig9", 4 * 3),
+     ("fig10", 5 * 3), ("fig11", 4 * 3), ("fig12", 9 * 3)],
+)
+def test_grid_sizes(figure: str, runs: int) -> None:
+    configs = expand(load_spec(figure))
+    assert len(configs) == runs
+    assert len({c.name for c in configs}) == runs
+
+
+def test_fig5_methods_and_k_b() -> None:
+    configs = expand(load_spec("fig5"))
+    by_method = {m: [c for c in configs if c.method == m] for m in ("IML", "IML-RO", "INL", "INL-RO")}
+    assert all(len(v) == 3 for v in by_method.values())
+    assert {c.k_b for c in by_method["IML"] + by_method["IML-RO"]} == {1.0}
+    assert {c.k_b for c in by_method["INL"] + by_method["INL-RO"]} == {0.5}
+    assert {c.reward for c in configs} == {"stepping"}
+    assert {c.steps for c in configs} == {1_000_000}
+    assert "INL_kb0.5_biped_stepping_s0" in {c.name for c in configs}
+
+
+def test_iml_expands_once_whatever_the_k_b_list(tmp_path: Path) -> None:
+    configs = expand(load_spec(str(write(tmp_path, GOOD))))  # IML + INL, k_b [0.1, 0.5], 2 seeds
+    assert sorted((c.method, c.k_b) for c in configs if c.seed == 0) == [("IML", 1.0), ("INL", 0.1), ("INL", 0.5)]
+    assert len(configs) == 6
+
+
+def test_fig7_k_b_values_and_seeds_override() -> None:
+    spec = load_spec("fig7")
+    assert sorted({c.k_b for c in expand(spec)}) == [0.1, 0.3, 0.5, 1.0, 1.2, 1.5]
+    assert len(expand(spec, seeds=1)) == 6
+    assert len(expand(spec, smoke=True, seeds=2)) == 12
+
+
+def test_rewards_come_from_the_gait_unless_the_spec_overrides(tmp_path: Path) -> None:
+    fig8 = {c.gait: c.reward for c in expand(load_spec("fig8"))}
+    assert fig8 == {"biped_walk": "walk", "biped_level_walk": "walk", "biped_march_walk": "walk",
+                    "biped_jump": "jump", "biped_hop": "hop_pronk"}
+    override = GOOD.replace("seeds = 2", 'seeds = 2\nreward = "stepping"')
+    assert {c.reward for c in expand(load_spec(str(write(tmp_path, override))))} == {"stepping"}
+
+
+def test_ppo_is_fully_merged_and_smoke_shrinks_it(tmp_path: Path) -> None:
+    defaults = load_ppo_defaults()
+    spec = load_spec(str(write(tmp_path, GOOD)))
+    full, smoke = expand(spec)[0], expand(spec, smoke=True)[0]
+    assert full.ppo == {**defaults, "learning_rate": 1e-4}
+    assert smoke.ppo == {**defaults, "learning_rate": 1e-4, "buffer_size": 1024, "batch_size": 256}
+    assert (full.checkpoint_every, smoke.checkpoint_every) == (FULL_CHECKPOINT_EVERY, 1024)
+    assert (full.smoke, smoke.smoke, smoke.steps, len(expand(spec, smoke=True))) == (False, True, 2048, 3)
+    assert smoke.name.endswith("_smoke") and not full.name.endswith("_smoke")
+
+
+def test_run_config_round_trips_and_rejects_stale_dicts() -> None:
+    config = expand(load_spec("fig7"))[0]
+    data = config.to_dict()
+    assert RunConfig.from_dict(data) == config
+    with pytest.raises(ValueError):
+        RunConfig.from_dict({**data, "extra": 1})
+    with pytest.raises(ValueError):
+        RunConfig.from_dict({k: v for k, v in data.items() if k != "seed"})
