@@ -16,7 +16,7 @@ import shutil
 import tempfile
 import time
 import zipfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import cache
@@ -35,6 +35,7 @@ CURVE_COLUMNS = ("timesteps", "ep_rew_mean", "ep_rew_std", "ep_len_mean", "episo
 CONFIG_FILE, META_FILE, CURVE_FILE, PROGRESS_FILE = "config.json", "meta.json", "curve.csv", "progress.json"
 POLICY_FILE, CKPT_DIR, CKPT_STATE, LOCK_FILE = "policy.zip", "ckpt", "state.json", ".lock"
 RUN_MARKERS = (LOCK_FILE, META_FILE, CURVE_FILE, CKPT_DIR, POLICY_FILE)  # a folder with any of these is a run
+PARSE_ERRORS = (ValueError, KeyError, TypeError, OSError, zipfile.BadZipFile)  # what a damaged run file raises
 LOCK_PATIENCE_S = 0.5  # a `repro status` probe holds a lock for microseconds; don't mistake it for a run
 _UMASK = os.umask(0o022)  # read once (os.umask can only be read by setting it), then restored
 os.umask(_UMASK)
@@ -140,7 +141,11 @@ def run_dir(config: RunConfig) -> Path:
 
 def read_curve(path: Path) -> list[dict[str, float | int]]:
     """A curve.csv's rows as numbers; ValueError if it is truncated or malformed (a corrupt file)."""
-    text = path.read_text(encoding="utf-8")
+    return parse_curve(path.read_text(encoding="utf-8"))
+
+
+def parse_curve(text: str) -> list[dict[str, float | int]]:
+    """read_curve on text already read, so that roll_back can try the text without its torn line."""
     if text and not text.endswith("\n"):
         raise ValueError("last line is cut off")
     reader = csv.reader(text.splitlines())
@@ -168,12 +173,21 @@ def read_json(path: Path) -> Any:
     return json.loads(path.read_text(encoding="utf-8"))
 
 
+def _read_object(path: Path) -> dict[str, Any]:
+    """A JSON file that must hold an object (meta.json, progress.json): anything else is garbage."""
+    obj = read_json(path)
+    if not isinstance(obj, dict):
+        raise ValueError(f"not a JSON object: {type(obj).__name__}")
+    return obj
+
+
 @dataclass(frozen=True)
 class RunState:
     """What a run folder holds. `state` is done | partial | missing | corrupt."""
 
     state: str
     steps: int = 0
+    resumes_at: int = 0  # the checkpoint's steps: where training continues (0: it starts afresh)
     smoke: bool = False
     meta_status: str | None = None
     error: str | None = None
@@ -181,14 +195,12 @@ class RunState:
     config: RunConfig | None = None
 
     def describe(self) -> str:
-        if self.state == "partial":
-            text = f"partial at {self.steps:,} steps"
-            if self.meta_status in ("failed", "interrupted"):
-                text += f" ({self.meta_status})"
-            return text
         if self.state == "corrupt":
             return f"corrupt ({'; '.join(self.problems)})"
-        return self.state
+        text = f"partial at {self.steps:,} steps" if self.state == "partial" else self.state
+        if self.state != "done" and self.meta_status in ("failed", "interrupted"):
+            text += f" ({self.meta_status})"  # a run that failed before its first checkpoint: missing (failed)
+        return text
 
 
 def run_state(folder: Path) -> RunState:
@@ -197,29 +209,24 @@ def run_state(folder: Path) -> RunState:
         return RunState("missing")
     problems: list[str] = []
     parsed: dict[str, Any] = {}
-    for name, parse in (
-        (CONFIG_FILE, lambda p: RunConfig.from_dict(read_json(p)["config"])),
-        (META_FILE, read_json),
-        (CURVE_FILE, read_curve),
-        (PROGRESS_FILE, read_json),
-        (f"{CKPT_DIR}/{CKPT_STATE}", _checkpoint_steps),
-        (POLICY_FILE, _check_zip),
-    ):
+    for name, parse in _PARSERS.items():
         path = folder / name
         if path.exists():
             try:
                 parsed[name] = parse(path)
-            except (ValueError, KeyError, TypeError, OSError, zipfile.BadZipFile) as exc:
+            except PARSE_ERRORS as exc:
                 problems.append(f"{name}: {exc}")
     config: RunConfig | None = parsed.get(CONFIG_FILE)
-    meta = parsed.get(META_FILE) if isinstance(parsed.get(META_FILE), dict) else {}
+    meta = parsed.get(META_FILE, {})
     smoke = bool(config and config.smoke)
     if problems:
-        return RunState("corrupt", smoke=smoke, problems=tuple(problems), config=config)
+        return RunState("corrupt", smoke=smoke, meta_status=meta.get("status"), problems=tuple(problems), config=config)
     curve = parsed.get(CURVE_FILE) or []
-    steps = max(int(curve[-1]["timesteps"]) if curve else 0, parsed.get(f"{CKPT_DIR}/{CKPT_STATE}", 0))
+    resumes_at = parsed.get(f"{CKPT_DIR}/{CKPT_STATE}", 0)
+    steps = max(int(curve[-1]["timesteps"]) if curve else 0, resumes_at)
     status = meta.get("status")
-    common = {"smoke": smoke, "meta_status": status, "error": meta.get("error"), "config": config}
+    common = {"resumes_at": resumes_at, "smoke": smoke, "meta_status": status, "error": meta.get("error"),
+              "config": config}
     if status == "complete" and POLICY_FILE in parsed and curve:
         return RunState("done", steps=steps, **common)
     if steps > 0 or POLICY_FILE in parsed:
@@ -242,6 +249,16 @@ def _check_zip(path: Path) -> None:
             raise ValueError("empty zip")
 
 
+_PARSERS: dict[str, Callable[[Path], Any]] = {  # each file a run writes, and how run_state checks that it parses
+    CONFIG_FILE: lambda p: RunConfig.from_dict(read_json(p)["config"]),
+    META_FILE: _read_object,
+    CURVE_FILE: read_curve,
+    PROGRESS_FILE: _read_object,
+    f"{CKPT_DIR}/{CKPT_STATE}": _checkpoint_steps,
+    POLICY_FILE: _check_zip,
+}
+
+
 def run_folders(figure: str | None = None) -> list[Path]:
     """Training-run folders under results/ (or one figure's): those holding any file a run writes.
 
@@ -254,6 +271,97 @@ def run_folders(figure: str | None = None) -> list[Path]:
         p for fig in figures if fig.is_dir() for p in fig.iterdir()
         if p.is_dir() and not p.name.startswith(".") and any((p / marker).exists() for marker in RUN_MARKERS)
     )
+
+
+# --- rolling back what a crash left -------------------------------------------------------------
+
+def holds_result(folder: Path) -> bool:
+    """Whether the folder holds a finished run: train writes policy.zip last, then the launcher marks
+    meta.json complete. Such a folder (also one whose meta.json no longer says) is a result that
+    only --force may replace, so roll_back never touches it."""
+    if not (folder / POLICY_FILE).exists():
+        return False
+    try:
+        return _read_object(folder / META_FILE).get("status") == "complete"
+    except (OSError, ValueError):
+        return True
+
+
+def roll_back(folder: Path) -> list[str]:
+    """Bring an unfinished run whose files a crash or a damaged disk left unusable back to its last
+    good state, so that it resumes (or restarts) instead of staying corrupt; one note per change.
+
+    Call it holding the run's lock. It touches only what training writes anew anyway: temp files of
+    cut-off writes, a torn last line of curve.csv (every complete row is kept), a checkpoint that
+    does not load or does not match the curve (the run then restarts from 0 steps and train
+    discards the curve), unreadable config, meta, progress or policy files. A finished run is left
+    as it is (holds_result): it stays corrupt, reported and never plotted, until --force.
+    """
+    temps = [path for path in folder.rglob(".*.tmp") if path.is_file()]
+    for temp in temps:
+        temp.unlink()
+    notes = [f"removed {len(temps)} temp file(s) of writes cut off by a crash"] if temps else []
+    if holds_result(folder):
+        return notes
+    rows = _roll_back_curve(folder, notes)
+    _roll_back_checkpoint(folder, rows, notes)
+    for name in (CONFIG_FILE, META_FILE, PROGRESS_FILE, POLICY_FILE):
+        path = folder / name
+        try:
+            if path.exists():
+                _PARSERS[name](path)
+        except PARSE_ERRORS as exc:
+            path.unlink()
+            notes.append(f"{name}: {exc}; removed it (the run writes it anew)")
+    return notes
+
+
+def _roll_back_curve(folder: Path, notes: list[str]) -> list[dict[str, float | int]] | None:
+    """The curve's rows once a torn last line is dropped; None if curve.csv is damaged otherwise
+    (a malformed complete line is not a crash's doing: the run stays corrupt)."""
+    path = folder / CURVE_FILE
+    if not path.exists():
+        return []
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, ValueError):
+        return None
+    try:
+        return parse_curve(text)
+    except ValueError:
+        if text.endswith("\n"):
+            return None
+    complete, torn = text[: text.rfind("\n") + 1], text[text.rfind("\n") + 1:]
+    try:
+        rows = parse_curve(complete) if complete else []
+    except ValueError:
+        return None
+    if complete:
+        atomic_write_text(path, complete)
+    else:
+        path.unlink()
+    notes.append(f"{CURVE_FILE}: dropped its torn last line {torn[:40]!r}, kept its {len(rows)} complete row(s)")
+    return rows
+
+
+def _roll_back_checkpoint(folder: Path, rows: list[dict[str, float | int]] | None, notes: list[str]) -> None:
+    """Remove a checkpoint that cannot be resumed: unreadable, or not matching the curve's rows."""
+    state_path = folder / CKPT_DIR / CKPT_STATE
+    if not state_path.exists():
+        return
+    try:
+        steps = _checkpoint_steps(state_path)
+        expected = read_json(state_path)["rows"]
+    except PARSE_ERRORS as exc:
+        problem = f"unreadable ({exc})"
+    else:
+        have = sum(int(row["timesteps"]) <= steps for row in rows) if rows is not None else expected
+        if have == expected:
+            return
+        problem = f"the checkpoint at {steps:,} steps belongs to {expected} curve rows, {CURVE_FILE} has {have}"
+    state_path.unlink()  # the pointer first: without it nothing resumes from what is left
+    shutil.rmtree(folder / CKPT_DIR)
+    notes.append(f"{CKPT_DIR}/{CKPT_STATE}: {problem}; removed the checkpoint, so the run restarts from 0 steps")
 
 
 # --- locks ---------------------------------------------------------------------------------------

@@ -66,11 +66,12 @@ def _cmd_list(args: argparse.Namespace) -> int:
             continue
         print(f"       {len(runs)} runs: {counts}")
         for folder, run in runs.items():
-            print(f"       {run.name:<44} {_describe(folder, states[folder])}")
+            print(f"       {run.name:<44} {_describe(folder, states[folder])}{_failure(states[folder], '         ')}")
         for folder in run_folders(spec.figure):
             if folder not in runs:
                 state = run_state(folder)
-                print(f"       {folder.name:<44} {_describe(folder, state)}{_labels(folder, state)}")
+                print(f"       {folder.name:<44} {_describe(folder, state)}{_labels(folder, state)}"
+                      f"{_failure(state, '         ')}")
     return 2 if failed else 0
 
 
@@ -85,6 +86,11 @@ def _describe(folder: Path, state: RunState) -> str:
     text = state.describe()
     holder = lock_holder(folder)
     return f"{text}, running (pid {holder})" if holder is not None else text
+
+
+def _failure(state: RunState, indent: str) -> str:
+    """The error the last attempt recorded (a diverged run, a bug), on a line of its own."""
+    return f"\n{indent}last attempt failed: {state.error}" if state.meta_status == "failed" and state.error else ""
 
 
 def _labels(folder: Path, state: RunState) -> str:
@@ -102,14 +108,14 @@ def _cmd_status(args: argparse.Namespace) -> int:
         print("no runs under results/ yet")
     for folder in folders:
         state = run_state(folder)
-        line = f"{folder.parent.name}/{folder.name:<60} {_describe(folder, state)}{_labels(folder, state)}"
-        if state.meta_status == "failed" and state.error:
-            line += f"\n    last attempt failed: {state.error}"
-        print(line)
+        print(f"{folder.parent.name}/{folder.name:<60} {_describe(folder, state)}{_labels(folder, state)}"
+              f"{_failure(state, '    ')}")
     return 0
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    if args.address is not None and args.backend != "ray":
+        raise ReproError(f"--address {args.address} is a Ray cluster's address; it needs --backend ray")
     specs = [load_spec(figure) for figure in args.figures]  # all validated before anything runs
     configs: list[RunConfig] = []
     for spec in specs:
@@ -117,8 +123,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
             print(f"{spec.figure} uses the runs of {', '.join(s.figure for s in spec.sources)}")
         configs += expand(spec, smoke=args.smoke, seeds=args.seeds)
     hint = " ".join(["repro run", *args.figures, *(["--smoke"] if args.smoke else []),
-                     *([f"--seeds {args.seeds}"] if args.seeds else []), f"--jobs {args.jobs}"])
-    code = launch(configs, jobs=args.jobs, force=args.force, backend=args.backend, resume_hint=hint)
+                     *([f"--seeds {args.seeds}"] if args.seeds else []), f"--jobs {args.jobs}",
+                     *([f"--backend {args.backend}"] if args.backend != "local" else []),
+                     *([f"--address {args.address}"] if args.address else [])])
+    options = {"address": args.address} if args.backend == "ray" else {}
+    code = launch(configs, jobs=args.jobs, force=args.force, backend=args.backend, resume_hint=hint,
+                  backend_options=options)
     for spec in specs:
         if spec.kind == "adaptation" and code in (0, 1):
             _evaluate_adaptation(spec, args.smoke, args.seeds)
@@ -208,6 +218,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="runs trained at once, one process each (default: %(default)s = CPU count)")
     p.add_argument("--force", action="store_true", help="retrain runs even if cached")
     p.add_argument("--backend", choices=sorted(BACKENDS), default="local", help="where workers run (default: local)")
+    p.add_argument("--address", metavar="ADDR", help="with --backend ray: the cluster's head (auto, HOST:PORT, "
+                   "ray://HOST:PORT; default: a local Ray instance), see docs/ray.md")
     p.set_defaults(handler=_cmd_run)
 
     p = commands.add_parser("status", help="every run folder under results/: state, smoke, stale, corrupt files")

@@ -26,7 +26,8 @@ from typing import Any, Protocol, TextIO
 from repro import paths
 from repro.cache import (
     CKPT_DIR, CONFIG_FILE, CURVE_FILE, META_FILE, POLICY_FILE, PROGRESS_FILE, RunBusy, atomic_write_json,
-    key_ingredients, library_versions, lock_holder, read_json, run_dir, run_key, run_lock, run_state,
+    holds_result, key_ingredients, library_versions, lock_holder, read_json, roll_back, run_dir, run_key, run_lock,
+    run_state,
 )
 from repro.errors import ReproError
 from repro.spec import RunConfig
@@ -66,7 +67,14 @@ class LocalBackend:
             self.release(future)
 
 
-BACKENDS: dict[str, Callable[[], Backend]] = {"local": LocalBackend}
+def _ray_backend(address: str | None = None) -> Backend:
+    """Imported only when chosen: Ray is an optional extra (repro.ray_backend says how to install it)."""
+    from repro.ray_backend import RayBackend
+
+    return RayBackend(address)
+
+
+BACKENDS: dict[str, Callable[..., Backend]] = {"local": LocalBackend, "ray": _ray_backend}
 
 
 # --- the worker side -----------------------------------------------------------------------------
@@ -104,16 +112,30 @@ def train_one(config_dict: dict[str, Any], folder: str, meta_base: dict[str, Any
         return {**outcome, "status": "interrupted", "message": "not started"}
     try:
         with run_lock(run):
-            state = run_state(run)
-            if force:
-                _clear(run)
-            elif state.state == "done":
-                return {**outcome, "status": "cache hit", "message": "finished elsewhere meanwhile"}
-            elif state.state == "corrupt":
-                return {**outcome, "status": "failed", "message": f"{state.describe()}; rerun with --force"}
-            return _attempt(config, run, meta_base, outcome, resumed_from=0 if force else state.steps)
+            verdict, rolled_back, resumes_at = settle(run, force)
+            if verdict is not None:
+                return {**outcome, **verdict}
+            return _attempt(config, run, meta_base, outcome, resumes_at, rolled_back)
     except RunBusy as exc:
         return {**outcome, "status": "busy", "message": str(exc)}
+
+
+def settle(run: Path, force: bool) -> tuple[dict[str, str] | None, list[str], int]:
+    """Under the run's lock, before training: undo what a crash left (or clear it for --force).
+
+    Returns (an outcome if the run must not train now, what was rolled back, the step it resumes
+    at); every backend calls this, so local and Ray runs treat a folder alike.
+    """
+    rolled_back = [] if force else roll_back(run)  # what a crash left, undone before anything reads it
+    state = run_state(run)
+    if force:
+        _clear(run)
+        return None, rolled_back, 0
+    if state.state == "done":
+        return {"status": "cache hit", "message": "finished elsewhere meanwhile"}, rolled_back, 0
+    if state.state == "corrupt":
+        return {"status": "failed", "message": f"{state.describe()}; rerun with --force"}, rolled_back, 0
+    return None, rolled_back, state.resumes_at
 
 
 def _clear(run: Path) -> None:
@@ -125,36 +147,43 @@ def _clear(run: Path) -> None:
             path.unlink(missing_ok=True)
 
 
-def _attempt(config: RunConfig, run: Path, meta_base: dict, outcome: dict, resumed_from: int) -> dict[str, Any]:
-    """Train with meta.json saying running, then complete / failed / interrupted."""
+def _attempt(config: RunConfig, run: Path, meta_base: dict, outcome: dict, resumed_from: int,
+             rolled_back: list[str]) -> dict[str, Any]:
+    """Train with meta.json saying running, then complete / failed / interrupted; what roll_back
+    undid before this attempt is recorded in meta.json and leads every message."""
     atomic_write_json(run / CONFIG_FILE, {"key": run_key(config), **key_ingredients(config), "config": config.to_dict()})
     previous = _previous_attempts(run)
     meta = {**meta_base, "status": "running", "pid": os.getpid(), "start": _now(), "resumed_from_steps": resumed_from,
-            "previous_attempts": previous}
+            "rolled_back": rolled_back, "previous_attempts": previous}
+    said = f"rolled back {'; '.join(rolled_back)}; " if rolled_back else ""
     atomic_write_json(run / META_FILE, meta)
     started = time.monotonic()
     log = os.open(run / LOG_FILE, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
     os.dup2(log, 1)  # this process serves this one run, so its output can simply go with the run
     os.dup2(log, 2)
     os.close(log)
-    _worker["in_run"] = True
     try:
+        _worker["in_run"] = True
+        if _worker["interrupted"]:  # Ctrl-C came while this attempt was set up: it must not train to the end
+            raise KeyboardInterrupt
         from repro.train import train
 
         note = train(config, run)
     except KeyboardInterrupt:
         _worker["in_run"] = False
         atomic_write_json(run / META_FILE, {**meta, "status": "interrupted", "end": _now()})
-        return {**outcome, "status": "interrupted", "message": f"stopped at {run_state(run).steps:,} steps"}
+        return {**outcome, "status": "interrupted", "message": f"{said}stopped at {run_state(run).steps:,} steps"}
     except Exception as exc:  # a failed run is reported and recorded, and must not stop the others
         _worker["in_run"] = False
-        message = str(exc) if isinstance(exc, ReproError) else f"{type(exc).__name__}: {exc} (a bug; see {run / META_FILE})"
+        first_line = next(iter(str(exc).strip().splitlines()), "")  # torch errors go on with whole tensors
+        message = (first_line if isinstance(exc, ReproError)
+                   else f"{type(exc).__name__}: {first_line} (a bug; see {run / META_FILE})")
         atomic_write_json(run / META_FILE, {**meta, "status": "failed", "end": _now(), "error": message,
                                             "traceback": traceback.format_exc()})
-        return {**outcome, "status": "failed", "message": message}
+        return {**outcome, "status": "failed", "message": f"{said}{message}"}
     _worker["in_run"] = False
     atomic_write_json(run / META_FILE, {**meta, "status": "complete", "end": _now()})
-    return {**outcome, "status": "trained", "message": f"{note}; {config.steps:,} steps",
+    return {**outcome, "status": "trained", "message": f"{said}{note}; {config.steps:,} steps",
             "seconds": time.monotonic() - started}
 
 
@@ -164,8 +193,11 @@ def _previous_attempts(run: Path) -> list[dict[str, Any]]:
         old = read_json(run / META_FILE)
     except (OSError, ValueError):
         return []
+    if not isinstance(old, dict):
+        return []
     summary = {k: old.get(k) for k in ("status", "start", "end", "error", "command", "git_commit", "hostname")}
-    return old.get("previous_attempts", []) + [summary]
+    history = old.get("previous_attempts")
+    return (history if isinstance(history, list) else []) + [summary]
 
 
 def _now() -> str:
@@ -214,6 +246,7 @@ class _Run:
     config: RunConfig
     folder: Path
     done_steps: int = 0
+    resumes_at: int = 0
     status: str = "pending"
     message: str = ""
     started: float = field(default_factory=time.monotonic)
@@ -221,9 +254,10 @@ class _Run:
 
 def launch(
     configs: list[RunConfig], jobs: int, force: bool = False, backend: str = "local",
-    out: TextIO = sys.stdout, resume_hint: str = "the same command",
+    out: TextIO = sys.stdout, resume_hint: str = "the same command", backend_options: dict[str, Any] | None = None,
 ) -> int:
-    """Train every config not yet done; 0 if all are done now, 1 if any failed, 130 on Ctrl-C."""
+    """Train every config not yet done; 0 if all are done now, 1 if any failed, 130 on Ctrl-C.
+    `backend_options` go to the backend's factory (the Ray backend's cluster address)."""
     if backend not in BACKENDS:
         raise ReproError(f"unknown backend '{backend}'; allowed: {', '.join(BACKENDS)}")
     if jobs < 1:
@@ -233,17 +267,17 @@ def launch(
     queue: list[_Run] = []
     for run in runs:
         state = run_state(run.folder)
-        run.done_steps = state.steps
+        run.done_steps, run.resumes_at = state.steps, state.resumes_at
         holder = lock_holder(run.folder)
         if holder is not None:
             display.finish(run, "busy", f"running elsewhere (pid {holder})")
         elif state.state == "done" and not force:
             display.finish(run, "cache hit", f"{state.steps:,} steps in {run.folder}")
-        elif state.state == "corrupt" and not force:
+        elif state.state == "corrupt" and not force and holds_result(run.folder):  # others: roll_back first
             display.finish(run, "failed", f"{state.describe()}; rerun with --force to retrain it")
         else:
             queue.append(run)
-    pool = BACKENDS[backend]()
+    pool = BACKENDS[backend](**(backend_options or {}))
     base = meta_base()
     active: dict[Future, _Run] = {}
     try:
@@ -254,7 +288,7 @@ def launch(
                 run.status = "running"
                 future = pool.submit(train_one, run.config.to_dict(), str(run.folder), base, force)
                 active[future] = run
-                resume = f" (resuming at {run.done_steps:,} steps)" if run.done_steps and not force else ""
+                resume = f" (resuming at {run.resumes_at:,} steps)" if run.resumes_at and not force else ""
                 display.event(run, "start", f"{run.config.steps:,} steps{resume}")
             finished, _ = wait(active, timeout=REFRESH_S, return_when=FIRST_COMPLETED)
             for future in finished:

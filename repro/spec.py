@@ -5,6 +5,7 @@ second, not after 17 minutes of training: every message names the file, the key,
 and what is allowed.
 """
 
+import math
 import re
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -24,6 +25,7 @@ CURVE_BY = ("method", "k_b", "gait")
 FULL_CHECKPOINT_EVERY = 100_000  # timesteps: at most ~100 s of work lost to a crash at ~1000 steps/s
 DEFAULT_SEEDS = 3
 DEFAULT_SMOKE_SEEDS = 1
+MAX_SEEDS = 1000  # far beyond any study; a typo of 10**9 seeds must fail here, not hang expanding the grid
 
 _CURVES_REQUIRED = {"title", "kind", "robot", "gaits", "methods", "k_b", "steps", "smoke"}
 _CURVES_OPTIONAL = {"reward", "seeds", "ppo", "plot"}
@@ -134,11 +136,11 @@ def spec_path(figure: str, relative_to: Path | None = None) -> Path:
         path = Path(figure)
         if relative_to is not None and not path.is_absolute():
             path = relative_to / path
-        if not path.is_file():
+        if not _is_file(path):
             raise ReproError(f"{path}: spec file not found")
         return path
     path = paths.EXPERIMENTS_DIR / f"{figure}.toml"
-    if not path.is_file():
+    if not _is_file(path):
         names = figure_names()
         raise ReproError(
             f"unknown figure '{figure}'{closest(figure, names)}; figures: {', '.join(names) or '(none)'}; "
@@ -147,13 +149,24 @@ def spec_path(figure: str, relative_to: Path | None = None) -> Path:
     return path
 
 
+def _is_file(path: Path) -> bool:
+    """Path.is_file, False also for a name the OS rejects (too long): it names no spec either."""
+    try:
+        return path.is_file()
+    except OSError:
+        return False
+
+
 def load_spec(figure: str) -> Spec:
     """Load and fully validate a spec by figure name or path (its sources too)."""
     return _load(spec_path(figure), chain=())
 
 
 def _load(path: Path, chain: tuple[Path, ...]) -> Spec:
-    raw = read_toml(path)
+    try:
+        raw = read_toml(path)
+    except (OSError, UnicodeDecodeError) as exc:  # read_toml turns only a missing file and bad syntax into words
+        raise ReproError(f"{path}: cannot be read as a TOML spec ({exc}); allowed: a UTF-8 text file") from None
     where = str(path)
     if "kind" not in raw:
         raise ReproError(f"{where}: missing required key 'kind'; allowed: {', '.join(KINDS)}")
@@ -179,7 +192,7 @@ def _load(path: Path, chain: tuple[Path, ...]) -> Spec:
     ppo = merge_ppo(where, "ppo", load_ppo_defaults(), raw.get("ppo", {}))
     steps = _count(where, "steps", raw["steps"])
     _check_steps(where, "steps", steps, ppo)
-    seeds = _count(where, "seeds", raw.get("seeds", DEFAULT_SEEDS))
+    seeds = _count(where, "seeds", raw.get("seeds", DEFAULT_SEEDS), MAX_SEEDS)
     smoke = _smoke(where, raw["smoke"], ppo)
     return Spec(
         figure=path.stem, path=path, title=title, kind=kind, plot=plot, robot=robot, gaits=gaits,
@@ -263,15 +276,29 @@ def _k_b(where: str, value: Any) -> tuple[float, ...]:
     low, high = K_B_RANGE
     if not isinstance(value, list) or not value:
         raise ReproError(f"{where}: key 'k_b' = {value!r}; allowed: a non-empty list of numbers in [{low}, {high}]")
-    k_b = tuple(expect_number(where, "k_b", v, low, high) for v in value)
+    k_b = tuple(_number(where, "k_b", v, low, high) for v in value)
     if len(set(k_b)) != len(k_b):
         raise ReproError(f"{where}: key 'k_b' = {value!r} lists a value twice; each value gives runs of its own")
     return k_b
 
 
-def _count(where: str, key: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: a whole number >= 1")
+def _number(where: str, key: str, value: Any, low: float | None, high: float | None) -> float:
+    """expect_number, finite: TOML spells nan and inf, which slip through range checks, and whole
+    numbers of any size, which float() cannot hold."""
+    try:
+        number = expect_number(where, key, value, low, high)
+    except OverflowError:
+        number = math.inf
+    if not math.isfinite(number):
+        span = f"[{'-inf' if low is None else low}, {'inf' if high is None else high}]"
+        raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: a finite number in {span}")
+    return number
+
+
+def _count(where: str, key: str, value: Any, most: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1 or (most is not None and value > most):
+        allowed = f"a whole number in [1, {most}]" if most is not None else "a whole number >= 1"
+        raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: {allowed}")
     return value
 
 
@@ -286,17 +313,20 @@ def _check_steps(where: str, key: str, steps: int, ppo: dict[str, Any]) -> None:
 def _smoke(where: str, value: Any, ppo: dict[str, Any]) -> Smoke:
     swhere = f"{where}: [smoke]"
     if not isinstance(value, dict):
-        raise ReproError(f"{where}: key 'smoke' must be a table ([smoke] with steps, seeds, [smoke.ppo])")
+        raise ReproError(f"{where}: key 'smoke' = {value!r}; allowed: a table ([smoke] with steps, seeds, [smoke.ppo])")
     check_keys(swhere, value, _SMOKE_REQUIRED, _SMOKE_OPTIONAL)
     smoke_ppo = merge_ppo(where, "smoke.ppo", ppo, value.get("ppo", {}))
     steps = _count(swhere, "steps", value["steps"])
     _check_steps(swhere, "steps", steps, smoke_ppo)
-    return Smoke(steps=steps, seeds=_count(swhere, "seeds", value.get("seeds", DEFAULT_SMOKE_SEEDS)), ppo=smoke_ppo)
+    return Smoke(steps=steps, seeds=_count(swhere, "seeds", value.get("seeds", DEFAULT_SMOKE_SEEDS), MAX_SEEDS),
+                 ppo=smoke_ppo)
 
 
 def _plot(where: str, value: Any) -> dict[str, Any]:
     if not isinstance(value, dict):
-        raise ReproError(f"{where}: key 'plot' must be a table ([plot] with {', '.join(sorted(_PLOT_KEYS))})")
+        raise ReproError(
+            f"{where}: key 'plot' = {value!r}; allowed: a table ([plot] with {', '.join(sorted(_PLOT_KEYS))})"
+        )
     pwhere = f"{where}: [plot]"
     check_keys(pwhere, value, set(), _PLOT_KEYS)
     if "curve_by" in value and value["curve_by"] not in CURVE_BY:
@@ -316,7 +346,7 @@ def load_ppo_defaults() -> dict[str, Any]:
 def merge_ppo(where: str, table: str, base: dict[str, Any], overrides: Any) -> dict[str, Any]:
     """`base` updated by a spec's [ppo] table; each value must have its default's type and range."""
     if not isinstance(overrides, dict):
-        raise ReproError(f"{where}: key '{table}' must be a table of PPO settings")
+        raise ReproError(f"{where}: key '{table}' = {overrides!r}; allowed: a table of PPO settings ([{table}])")
     merged = dict(base)
     for key, value in overrides.items():
         if key not in base:
@@ -351,7 +381,7 @@ def _ppo_value(where: str, key: str, value: Any, default: Any) -> Any:
         return value
     if isinstance(default, (int, float)):
         low, high = _PPO_RANGES.get(key, (None, None))
-        number = expect_number(where, key, value, low, high)
+        number = _number(where, key, value, low, high)
         if isinstance(default, int):
             if not isinstance(value, int):
                 raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: a whole number")

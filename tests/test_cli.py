@@ -1,8 +1,11 @@
-"""The CLI end to end, through `python -m repro.cli` as a user runs it: train, cache, resume, clean."""
+"""The CLI through `python -m repro.cli` as a user runs it: usage, Ctrl-C, corrupt runs, locks, adaptation.
+
+A whole smoke reproduction (train, cache hit, list, status, clean) is test_e2e.py; kill -9 and
+resumption are test_robustness.py.
+"""
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -50,7 +53,7 @@ def test_help_everywhere(command: list[str], repro) -> None:
         (["run"], "the following arguments are required: FIG"),
         (["run", "fig7", "--jobs", "0"], "argument --jobs: must be a whole number >= 1, got '0'"),
         (["run", "fig7", "--seeds", "-1"], "argument --seeds: must be a whole number >= 1, got '-1'"),
-        (["run", "fig7", "--backend", "ray"], "argument --backend: invalid choice: 'ray'"),
+        (["run", "fig7", "--backend", "slurm"], "argument --backend: invalid choice: 'slurm'"),
         (["render", "biped_walk", "--gif", "--mp4"], "argument --mp4: not allowed with argument --gif"),
         (["clean", "fig77"], "unknown figure 'fig77' (did you mean 'fig7'?)"),
         (["gait", "show"], "the following arguments are required: NAME"),
@@ -66,61 +69,6 @@ def test_gait_list_names_robot_period_and_reward(repro) -> None:
     result = repro("gait", "list")
     assert result.returncode == 0
     assert any(line.split() == ["biped_hop", "biped", "0.60s", "hop_pronk"] for line in result.stdout.splitlines())
-
-
-def _files(root: Path) -> dict[str, tuple[int, int]]:
-    return {str(p.relative_to(root)): (p.stat().st_mtime_ns, p.stat().st_size) for p in root.rglob("*") if p.is_file()}
-
-
-@pytest.fixture(scope="module")
-def fig7_smoke(tmp_path_factory: pytest.TempPathFactory, repro) -> tuple[Path, subprocess.CompletedProcess]:
-    """`repro run fig7 --smoke --seeds 1 --jobs 2` once for the tests of this module."""
-    results = tmp_path_factory.mktemp("fig7") / "results"
-    return results, repro("run", "fig7", "--smoke", "--seeds", "1", "--jobs", "2", results=results)
-
-
-def test_run_trains_and_caches_every_run(fig7_smoke, repro) -> None:
-    results, first = fig7_smoke
-    assert first.returncode == 0, first.stdout + first.stderr
-    folders = sorted((results / "fig7").iterdir())
-    assert len(folders) == 6 and sum(line.startswith("done ") for line in first.stdout.splitlines()) == 6
-    for folder in folders:
-        meta = json.loads((folder / "meta.json").read_text())
-        config = json.loads((folder / "config.json").read_text())
-        assert meta["status"] == "complete" and meta["command"][1:] == ["run", "fig7", "--smoke", "--seeds", "1", "--jobs", "2"]
-        assert folder.name == f"{config['config']['name']}-{config['key'][:12]}" and config["config"]["smoke"]
-        assert (folder / "policy.zip").stat().st_size > 0
-        lines = (folder / "curve.csv").read_text().splitlines()
-        assert [int(line.split(",")[0]) for line in lines[1:]] == [1024, 2048]
-
-
-def test_second_run_is_a_cache_hit_that_trains_nothing(fig7_smoke, repro) -> None:
-    results, _ = fig7_smoke
-    before = _files(results)
-    again = repro("run", "fig7", "--smoke", "--seeds", "1", "--jobs", "2", results=results)
-    assert again.returncode == 0
-    lines = again.stdout.splitlines()
-    assert sum(line.startswith("cache hit ") for line in lines) == 6 and lines[-1].startswith("6 runs: 6 cache hit")
-    assert not any(line.startswith("start ") for line in lines)
-    assert _files(results) == before
-
-
-def test_list_and_status_label_smoke_runs(fig7_smoke, repro) -> None:
-    results, _ = fig7_smoke
-    listing = repro("list", "fig7", results=results).stdout
-    assert "18 runs: 18 missing" in listing  # the full-size grid is untouched by smoke runs
-    assert listing.count("done  [smoke]") == 6
-    status = repro("status", results=results).stdout
-    assert status.count("done  [smoke]") == 6 and "fig7/INL_kb0.5_biped_stepping_s0_smoke-" in status
-
-
-def test_clean_partial_keeps_done_runs_and_clean_smoke_removes_them(fig7_smoke, tmp_path: Path, repro) -> None:
-    results = tmp_path / "results"
-    shutil.copytree(fig7_smoke[0], results)
-    assert "removed 0 run folder(s)" in repro("clean", "fig7", "--partial", results=results).stdout
-    assert len(list((results / "fig7").iterdir())) == 6
-    assert "removed 6 run folder(s)" in repro("clean", "fig7", "--smoke", results=results).stdout
-    assert list((results / "fig7").iterdir()) == []
 
 
 def _start_and_wait_for_a_checkpoint(spec: Path, folder: Path) -> subprocess.Popen:
@@ -147,30 +95,6 @@ def test_ctrl_c_stops_records_interrupted_and_says_how_to_resume(tmp_path: Path)
     assert runner.returncode == 130
     assert f"Resume with: repro run {spec} --smoke --jobs 1" in out and "Traceback" not in out + err
     assert json.loads((folder / "meta.json").read_text())["status"] == "interrupted"
-
-
-def test_killed_run_resumes_and_its_curve_continues(tmp_path: Path, repro) -> None:
-    spec = tmp_path / "resume.toml"
-    spec.write_text(SPEC.format(steps=8192))
-    folder = run_dir(expand(load_spec(str(spec)), smoke=True)[0])
-    runner = _start_and_wait_for_a_checkpoint(spec, folder)
-    os.killpg(runner.pid, signal.SIGKILL)
-    runner.communicate()
-    before = (folder / "curve.csv").read_text().splitlines()
-    checkpoint = json.loads((folder / "ckpt" / "state.json").read_text())["timesteps"]
-    assert 1024 <= checkpoint < 8192, "killed midway"
-    assert f"partial at {checkpoint:,} steps" in repro("list", str(spec)).stdout
-
-    resumed = repro("run", str(spec), "--smoke", "--jobs", "1")
-    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
-    assert f"resuming at {checkpoint:,} steps" in resumed.stdout
-    after = (folder / "curve.csv").read_text().splitlines()
-    assert [int(line.split(",")[0]) for line in after[1:]] == list(range(1024, 8192 + 1, 1024))
-    kept = [line for line in before[1:] if int(line.split(",")[0]) <= checkpoint]
-    assert after[1 : 1 + len(kept)] == kept and len(kept) == checkpoint // 1024
-    meta = json.loads((folder / "meta.json").read_text())
-    assert meta["status"] == "complete" and meta["resumed_from_steps"] == checkpoint
-    assert [attempt["status"] for attempt in meta["previous_attempts"]] == ["running"]  # the one killed
 
 
 def test_corrupt_run_is_reported_others_still_train_and_force_retrains(tmp_path: Path, repro) -> None:

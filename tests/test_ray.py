@@ -1,0 +1,132 @@
+"""`repro run --backend ray` on a real local Ray instance: the same cache as the local backend, a run
+whose worker dies keeps its last checkpoint and resumes, and clear errors without Ray."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+from repro.cache import read_curve, run_dir
+from repro.paths import ROOT
+from repro.spec import expand, load_spec
+
+pytest.importorskip("ray", reason="Ray is not installed (pip install -e '.[ray]'); the Ray backend is untested")
+
+SPEC = """\
+title = "biped stepping runs"
+kind = "curves"
+robot = "biped"
+gaits = ["biped_stepping"]
+methods = ["INL"]
+k_b = {k_b}
+steps = 1_000_000
+
+[smoke]
+steps = {steps}
+
+[smoke.ppo]
+buffer_size = 1024
+batch_size = 256
+"""
+TIME_COLUMNS = ("wall_s", "steps_per_s")
+
+
+def _learned(folder: Path) -> list[dict]:
+    return [{k: v for k, v in row.items() if k not in TIME_COLUMNS} for row in read_curve(folder / "curve.csv")]
+
+
+def _weights(folder: Path) -> dict:
+    from stable_baselines3 import PPO
+
+    return PPO.load(folder / "policy.zip", device="cpu").policy.state_dict()
+
+
+def test_ray_backend_fills_the_same_cache_as_the_local_one(tmp_path: Path, repro) -> None:
+    spec = tmp_path / "two.toml"
+    spec.write_text(SPEC.format(k_b=[0.5, 1.0], steps=2048))
+    args = ("run", str(spec), "--smoke", "--jobs", "2")
+    by_ray = repro(*args, "--backend", "ray", results=tmp_path / "ray" / "results")
+    assert by_ray.returncode == 0, by_ray.stdout + by_ray.stderr
+    assert sum(line.startswith("done ") for line in by_ray.stdout.splitlines()) == 2
+    by_local = repro(*args, results=tmp_path / "local" / "results")
+    assert by_local.returncode == 0, by_local.stdout + by_local.stderr
+
+    ray_runs = sorted((tmp_path / "ray" / "results" / "two").iterdir())
+    local_runs = sorted((tmp_path / "local" / "results" / "two").iterdir())
+    assert [p.name for p in ray_runs] == [p.name for p in local_runs] and len(ray_runs) == 2
+    for mine, theirs in zip(ray_runs, local_runs):
+        assert (mine / "config.json").read_bytes() == (theirs / "config.json").read_bytes()
+        assert _learned(mine) == _learned(theirs) and [r["timesteps"] for r in _learned(mine)] == [1024, 2048]
+        a, b = _weights(mine), _weights(theirs)
+        assert a.keys() == b.keys() and all((a[k] == b[k]).all() for k in a)
+        meta = json.loads((mine / "meta.json").read_text())
+        assert meta["status"] == "complete" and meta["backend"] == "ray" and meta["driver"] == meta["hostname"]
+        assert (mine / "ckpt" / "state.json").is_file() and (mine / "worker.log").is_file()
+
+    again = repro(*args, "--backend", "ray", results=tmp_path / "ray" / "results")
+    assert again.returncode == 0 and again.stdout.splitlines()[-1].startswith("2 runs: 2 cache hit")
+    assert "Started a local Ray instance" not in again.stderr, "nothing to train, so no Ray started"
+
+
+def test_a_run_whose_worker_dies_keeps_its_checkpoint_others_finish_and_rerun_resumes(tmp_path: Path, repro) -> None:
+    spec = tmp_path / "kill.toml"
+    spec.write_text(SPEC.format(k_b=[0.5], steps=6144))
+    victim, other = (run_dir(c) for c in expand(load_spec(str(spec)), smoke=True, seeds=2))
+    command = [sys.executable, "-m", "repro.cli", "run", str(spec), "--smoke", "--seeds", "2", "--backend", "ray"]
+    runner = subprocess.Popen(command, cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)), stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 300  # generous: a loaded 2-core machine starts Ray slowly
+    while not all((victim / name).exists() for name in ("ckpt/state.json", "progress.json", "meta.json")):
+        assert time.monotonic() < deadline and runner.poll() is None, "no checkpoint reached the driver"
+        time.sleep(0.1)
+    pid = json.loads((victim / "meta.json").read_text())["pid"]
+    os.kill(pid, signal.SIGKILL)  # as if its node died
+    out, err = runner.communicate(timeout=120)
+
+    assert runner.returncode == 1, out + err
+    assert list(Path(tempfile.gettempdir()).glob(f"repro-ray-{pid}-*")), "the killed task left its temp folder"
+    failed = next(line for line in out.splitlines() if line.startswith("FAILED"))
+    assert victim.name.rsplit("-", 1)[0] in failed and "Ray task lost" in failed and "rerun to resume" in failed
+    assert json.loads((other / "meta.json").read_text())["status"] == "complete"
+    meta = json.loads((victim / "meta.json").read_text())
+    assert meta["status"] == "failed" and "Ray task lost" in meta["error"]
+    checkpoint = json.loads((victim / "ckpt" / "state.json").read_text())["timesteps"]
+    assert 1024 <= checkpoint < 6144
+
+    resumed = repro(*command[3:])
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    assert f"resuming at {checkpoint:,} steps" in resumed.stdout and "1 cache hit" in resumed.stdout
+    assert [r["timesteps"] for r in _learned(victim)] == list(range(1024, 6144 + 1, 1024))
+    meta = json.loads((victim / "meta.json").read_text())
+    assert meta["status"] == "complete" and meta["resumed_from_steps"] == checkpoint
+    assert [attempt["status"] for attempt in meta["previous_attempts"]] == ["failed"]
+    assert len(list((victim / "ckpt").glob("model_*.zip"))) == 1
+    assert not list(Path(tempfile.gettempdir()).glob(f"repro-ray-{pid}-*")), "the next task removed the leftover"
+
+
+def test_without_ray_the_backend_says_how_to_install_it(tmp_path: Path) -> None:
+    code = "import sys; sys.modules['ray'] = None; from repro.cli import main; " \
+           "sys.exit(main(['run', 'fig7', '--smoke', '--backend', 'ray']))"  # `import ray` fails as if not installed
+    result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "--backend ray needs Ray, which is not installed here" in result.stderr and ".[ray]" in result.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--address", "auto"], "--address auto is a Ray cluster's address; it needs --backend ray"),
+        (["--backend", "ray", "--address", "127.0.0.1:1"],  # nothing listens on port 1: refused at once
+         "--backend ray could not connect to 127.0.0.1:1: [Errno 111] Connection refused; start a cluster"),
+    ],
+)
+def test_a_bad_address_is_a_usage_error(args: list[str], message: str, repro) -> None:
+    result = repro("run", "fig7", "--smoke", *args)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert message in result.stderr

@@ -1,0 +1,662 @@
+"""Robustness (issue 7): bad input, crashes, concurrent use, numerical failure.
+
+Each guarantee of docs/robustness.md is tested the way a user or a crash meets it: the real CLI in
+a fresh process, real kill -9s, real training. Spec-file cases live in test_spec.py (the BAD table).
+"""
+
+import json
+import math
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from repro import cli, launch, paths
+from repro.cache import (
+    CKPT_DIR, CKPT_STATE, CURVE_FILE, META_FILE, POLICY_FILE, atomic_write_json, lock_holder, read_curve, read_json,
+    roll_back, run_dir, run_state,
+)
+from repro.errors import ReproError
+from repro.feedforward import gait_names, load_gait
+from repro.paths import ROOT
+from repro.robots import load_robot
+from repro.spec import K_B_RANGE, METHODS, expand, load_ppo_defaults, load_spec
+from test_cache import _curve, _run_folder, _zip
+from test_cli import SPEC, _start_and_wait_for_a_checkpoint
+from test_plots import write_run
+
+BUFFER = 1024  # SPEC's smoke buffer_size: one curve row and (smoke) one checkpoint per 1024 steps
+
+
+def _spec(tmp_path: Path, name: str, steps: int, k_b: str = "[0.5]") -> tuple[Path, list[Path]]:
+    """A user spec of biped stepping smoke runs and the run folders it expands to."""
+    path = tmp_path / f"{name}.toml"
+    path.write_text(SPEC.format(steps=steps).replace("k_b = [0.5]", f"k_b = {k_b}"))
+    return path, [run_dir(config) for config in expand(load_spec(str(path)), smoke=True)]
+
+
+def _popen_run(spec: Path, *flags: str) -> subprocess.Popen:
+    """`repro run SPEC --smoke` in its own session (a terminal's process group), output captured."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "repro.cli", "run", str(spec), "--smoke", *flags], cwd=ROOT,
+        env=dict(os.environ, PYTHONPATH=str(ROOT)), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True,
+    )
+
+
+def _steps(folder: Path) -> list[int]:
+    return [int(row["timesteps"]) for row in read_curve(folder / CURVE_FILE)]
+
+
+def _wait(condition: Callable[[], bool], what: str, timeout: float = 120.0, poll: float = 0.02) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(poll)
+
+
+# --- bad input: gait and robot files, unreadable specs, CLI misuse --------------------------------
+
+@pytest.fixture
+def data_copy(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Callable[[str, str, str, str], Path]:
+    """Edit a copy of one robot or gait file (paths redirected to the copies, loader caches cleared)."""
+    for attr in ("ROBOTS_DIR", "GAITS_DIR"):
+        copy = tmp_path / attr.lower()
+        shutil.copytree(getattr(paths, attr), copy)
+        monkeypatch.setattr(paths, attr, copy)
+    load_robot.cache_clear()
+    load_gait.cache_clear()
+
+    def edit(attr: str, name: str, old: str, new: str) -> Path:
+        path = tmp_path / attr.lower() / f"{name}.toml"
+        text = path.read_text()
+        assert old in text
+        path.write_text(text.replace(old, new, 1))
+        return path
+
+    yield edit
+    load_robot.cache_clear()
+    load_gait.cache_clear()
+
+
+def _main(capsys: pytest.CaptureFixture, *args: str) -> tuple[int, str]:
+    """The CLI's own main() in this process (the data folders can be redirected here): code, stderr."""
+    code = cli.main(list(args))
+    return code, capsys.readouterr().err.strip()
+
+
+DATA_CASES = {
+    "gait syntax": ("GAITS_DIR", "biped_walk", "period_s = 0.8", "period_s = = 0.8", ["TOML syntax error", "line 11"]),
+    "gait unknown key": ("GAITS_DIR", "biped_walk", "period_s = 0.8", "perod_s = 0.8",
+                         ["unknown key 'perod_s'", "did you mean 'period_s'", "allowed keys"]),
+    "gait period zero": ("GAITS_DIR", "biped_walk", "period_s = 0.8", "period_s = 0", ["'period_s' = 0", "> 0"]),
+    "gait period not a number": ("GAITS_DIR", "biped_walk", "period_s = 0.8", 'period_s = "slow"',
+                                 ["'period_s'", "'slow'", "a number"]),
+    "gait unknown reward": ("GAITS_DIR", "biped_walk", 'reward = "walk"', 'reward = "wakl"',
+                            ["'reward'", "'wakl'", "did you mean 'walk'", "hop_pronk"]),
+    "gait outside joint range": ("GAITS_DIR", "biped_walk", "delta_deg = 20.0", "delta_deg = 90.0",
+                                 ["joint 'L_knee'", "-180.0", "outside its range [-170.0, 10.0]"]),
+    "robot unknown key": ("ROBOTS_DIR", "biped", "kp_nm_per_rad = 2000.0", "kp = 2000.0",
+                          ["unknown key 'kp'", "allowed keys"]),
+    "robot gain not a number": ("ROBOTS_DIR", "biped", "kp_nm_per_rad = 2000.0", 'kp_nm_per_rad = "stiff"',
+                                ["'kp_nm_per_rad'", "'stiff'", "a number"]),
+    "robot range without zero": ("ROBOTS_DIR", "biped", "lower_deg = -30.0,  upper_deg = 30.0",
+                                 "lower_deg = 5.0,  upper_deg = 30.0", ["joints[0]", "[5.0, 30.0]", "zero"]),
+    "robot physics step": ("ROBOTS_DIR", "biped", "physics_dt_s = 0.001", "physics_dt_s = 0.003",
+                           ["'physics_dt_s' = 0.003", "divide the 0.01 s control step"]),
+    "robot missing urdf": ("ROBOTS_DIR", "biped", 'urdf = "ranger_max.urdf"', 'urdf = "nope.urdf"',
+                           ["'urdf' = 'nope.urdf'", "no such file"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(DATA_CASES))
+def test_bad_gait_and_robot_files_exit_2_naming_file_key_value(case: str, data_copy, capsys) -> None:
+    attr, name, old, new, expected = DATA_CASES[case]
+    path = data_copy(attr, name, old, new)
+    code, message = _main(capsys, "gait", "list")
+    assert code == 2 and "\n" not in message and message.startswith("repro: error: ")
+    for part in [str(path), *expected]:
+        assert part in message, f"{part!r} not in {message!r}"
+
+
+def test_a_spec_using_a_bad_gait_file_names_the_spec_and_the_gait_file(data_copy, tmp_path: Path, capsys) -> None:
+    gait = data_copy("GAITS_DIR", "biped_stepping", "period_s = ", "period_s = -")
+    spec = tmp_path / "uses_bad_gait.toml"
+    spec.write_text(SPEC.format(steps=BUFFER))
+    code, message = _main(capsys, "run", str(spec), "--smoke")
+    assert code == 2 and "\n" not in message
+    assert f"{spec}: key 'gaits' has value 'biped_stepping', whose gait file is invalid: {gait}: " in message
+    assert "key 'period_s' = -0.8 must be > 0" in message
+    assert not (tmp_path / "results").exists()
+
+
+FROZEN_LOADER_BUGS = {  # repro/robots.py and feedforward.py are frozen: reported, tracked here until fixed
+    "robot urdf not a string": ("ROBOTS_DIR", "biped", 'urdf = "ranger_max.urdf"', "urdf = 3"),
+    "robot sync pair not a list": ("ROBOTS_DIR", "biped", 'sync_pairs = [["L_hip_pitch", "R_hip_pitch"],',
+                                   "sync_pairs = [1,"),
+    "gait robot not a string": ("GAITS_DIR", "biped_walk", 'robot = "biped"', 'robot = ["biped"]'),
+}
+
+
+@pytest.mark.xfail(strict=True, raises=(TypeError, AttributeError),
+                   reason="frozen loaders crash on a wrong type instead of a ReproError (see docs/robustness.md)")
+@pytest.mark.parametrize("case", sorted(FROZEN_LOADER_BUGS))
+def test_wrong_types_in_robot_and_gait_files_are_repro_errors(case: str, data_copy) -> None:
+    data_copy(*FROZEN_LOADER_BUGS[case])
+    with pytest.raises(ReproError):
+        load_gait("biped_walk")
+
+
+@pytest.mark.parametrize(
+    ("make", "expected"),
+    [
+        (lambda d: (d / "binary.toml").write_bytes(b'title = "\xff\xfe"\n') and str(d / "binary.toml"),
+         ["binary.toml: cannot be read as a TOML spec", "allowed: a UTF-8 text file"]),
+        (lambda d: (d / "dir.toml").mkdir() or str(d / "dir.toml"), ["dir.toml: spec file not found"]),
+        (lambda d: "f" * 300, ["unknown figure 'fff", "figures: fig5"]),
+        (lambda d: (d / "far.toml").write_text(f'title = "x"\nkind = "snapshots"\nsource = "{"s" * 300}"\n')
+         and str(d / "far.toml"), ["far.toml: key 'source' = 'sss", "unknown figure"]),
+    ],
+    ids=["not UTF-8", "a directory", "name too long", "source name too long"],
+)
+def test_unreadable_specs_and_impossible_names_exit_2(make, expected: list[str], tmp_path: Path, repro) -> None:
+    result = repro("run", make(tmp_path), "--smoke")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    message = result.stderr.strip()
+    assert "\n" not in message
+    for part in expected:
+        assert part in message
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["plot", "fig55"], "unknown figure 'fig55' (did you mean 'fig5'?)"),
+        (["list", "fig122"], "unknown figure 'fig122' (did you mean 'fig12'?)"),
+        (["run", "fig7", "--jobs", "two"], "argument --jobs: must be a whole number >= 1, got 'two'"),
+        (["run", "fig7", "--seeds", "0"], "argument --seeds: must be a whole number >= 1, got '0'"),
+        (["run", "fig7", "--smoke", "--smoke=yes"], "--smoke: ignored explicit argument 'yes'"),
+        (["clean", "fig7", "fig8"], "unrecognized arguments: fig8"),
+        (["render", "biped_wakl"], "unknown gait 'biped_wakl' (did you mean 'biped_walk'?)"),
+    ],
+)
+def test_cli_misuse_exits_2_with_one_line(args: list[str], message: str, repro) -> None:
+    result = repro(*args)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    lines = [line for line in result.stderr.splitlines() if not line.startswith("pybullet build time")]
+    assert len(lines) == 1 and message in lines[0]
+
+
+# --- the spec loader, fuzzed ---------------------------------------------------------------------
+
+NAMES = ["curves", "adaptation", "snapshots", "biped", "a1", "fig8", "walk", "stepping", "k_b", "method", *METHODS,
+         *gait_names()[:4]]
+KEYS = ["title", "kind", "robot", "gaits", "methods", "k_b", "reward", "steps", "seeds", "ppo", "plot", "smoke",
+        "source", "curve_by", "smoothing", "buffer_size", "batch_size", "n_envs", "learning_rate", "gamma",
+        "actor_hidden", "activation", "normalize_observations"]
+EDGES = [math.nan, math.inf, -math.inf, 10**400, -(10**400), 0, -1, 1, 2, 2.5, 1e-300, 1e300, 1024, 256, 1000, 1001]
+SCALARS = st.one_of(
+    st.booleans(), st.integers(-3, 5000), st.integers(-(10**30), 10**30), st.floats(allow_nan=True, allow_infinity=True),
+    st.text(st.characters(codec="utf-8", exclude_categories=("Cs",)), max_size=8), st.sampled_from(NAMES),
+    st.sampled_from(EDGES),
+)
+VALUES = st.recursive(SCALARS, lambda inner: st.lists(inner, max_size=4) | st.dictionaries(
+    st.sampled_from(KEYS) | st.text(max_size=5), inner, max_size=3), max_leaves=8)
+PPO_KEYS = sorted(load_ppo_defaults())
+PLACES = ([("", k) for k in KEYS] + [("ppo", k) for k in PPO_KEYS] + [("smoke.ppo", k) for k in PPO_KEYS]
+          + [("smoke", k) for k in ("steps", "seeds", "ppo")] + [("plot", k) for k in ("curve_by", "smoothing")])
+EDITS = st.tuples(st.sampled_from(PLACES) | st.tuples(st.sampled_from(["", "ppo", "smoke"]), st.text(max_size=6)),
+                  VALUES | st.sampled_from(EDGES) | st.lists(st.sampled_from(EDGES) | SCALARS, min_size=1, max_size=3))
+BASE = {
+    "title": "fuzzed", "kind": "curves", "robot": "biped", "gaits": ["biped_walk"], "methods": ["INL"], "k_b": [0.5],
+    "steps": 20480, "seeds": 1, "ppo": {"n_epochs": 3}, "plot": {"curve_by": "k_b"},
+    "smoke": {"steps": 1024, "ppo": {"buffer_size": 1024, "batch_size": 256}},
+}
+
+
+def _toml(value: object) -> str:
+    """A value as TOML (inline tables and arrays): enough to write any fuzzed spec."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    return "{" + ", ".join(f"{json.dumps(k, ensure_ascii=False)} = {_toml(v)}" for k, v in value.items()) + "}"
+
+
+def test_the_fuzzers_base_spec_is_valid(tmp_path: Path) -> None:
+    path = tmp_path / "base.toml"
+    path.write_text("".join(f"{k} = {_toml(v)}\n" for k, v in BASE.items()))
+    assert len(expand(load_spec(str(path)), smoke=True)) == 1
+
+
+def _loads_or_repro_error(path: Path) -> None:
+    """The property: a valid spec whose runs are sound, or a ReproError with a one-paragraph message."""
+    try:
+        spec = load_spec(str(path))
+    except ReproError as exc:
+        assert str(exc).strip() and "Traceback" not in str(exc)
+        return
+    for smoke in (False, True):
+        for run in expand(spec, smoke=smoke):
+            assert K_B_RANGE[0] <= run.k_b <= K_B_RANGE[1] and run.method in METHODS
+            assert run.steps >= run.ppo["buffer_size"] >= run.ppo["batch_size"] >= 2
+            assert all(math.isfinite(v) for v in run.ppo.values() if isinstance(v, float))
+
+
+FUZZ = settings(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+TOMLISH = st.text(st.sampled_from('abdegiklmnoprstw_= "[]{}.,\n#0125-\'') | st.characters(codec="utf-8"), max_size=120)
+
+
+@settings(FUZZ, max_examples=150)
+@given(data=TOMLISH.map(str.encode) | st.binary(max_size=60))
+def test_any_text_is_a_valid_spec_or_a_repro_error(data: bytes, tmp_path_factory: pytest.TempPathFactory) -> None:
+    path = tmp_path_factory.getbasetemp() / "fuzz_text.toml"
+    path.write_bytes(data)
+    _loads_or_repro_error(path)
+
+
+@settings(FUZZ, max_examples=300)
+@given(drop=st.sets(st.sampled_from(sorted(BASE)), max_size=1),
+       edits=st.lists(EDITS, min_size=1, max_size=3))
+def test_any_structured_spec_is_valid_or_a_repro_error(drop: set[str], edits: list, tmp_path_factory) -> None:
+    """A valid spec with a few keys dropped, replaced or added, anywhere (a whole table too)."""
+    spec = json.loads(json.dumps({k: v for k, v in BASE.items() if k not in drop}))
+    for (table, key), value in edits:
+        where = spec
+        for part in filter(None, table.split(".")):
+            where = where.get(part) if isinstance(where.get(part), dict) else {}
+        where[key] = value
+    path = tmp_path_factory.getbasetemp() / "fuzz_dict.toml"
+    path.write_text("".join(f"{json.dumps(k, ensure_ascii=False)} = {_toml(v)}\n" for k, v in spec.items()))
+    _loads_or_repro_error(path)
+
+
+# --- crashes: kill -9 at random moments ----------------------------------------------------------
+
+KILL_PHASES = ["start-up", "training", "training", "training", "training", "training",
+               "model file being written", "model file being written", "model written, pointer not yet",
+               "model written, pointer not yet"]
+
+
+def _checkpoint_event(folder: Path, phase: str) -> bool:
+    """Whether `phase` is happening now: a checkpoint's model temp file exists, or a new model file
+    exists that ckpt/state.json does not point to yet."""
+    try:
+        names = os.listdir(folder / CKPT_DIR)
+    except FileNotFoundError:
+        return False
+    if phase == "model file being written":
+        return any(name.startswith(".model_") and name.endswith(".tmp") for name in names)
+    try:
+        pointed = int(read_json(folder / CKPT_DIR / CKPT_STATE)["timesteps"])
+    except (OSError, ValueError, KeyError):
+        pointed = 0
+    return any(name.startswith("model_") and int(name[6:-4]) > pointed for name in names if name.endswith(".zip"))
+
+
+def test_kill_9_at_random_moments_never_loses_or_corrupts_a_run(tmp_path: Path, repro) -> None:
+    """Ten kill -9s of `repro run` (the launcher and its worker), each in a different phase of a
+    run that checkpoints every update; after each, everything parses, no checkpointed step is lost,
+    and the next run resumes; the finished curve has every row exactly once."""
+    total = 12 * BUFFER
+    spec, (folder,) = _spec(tmp_path, "kills", total)
+    rng = random.Random(20241214)
+    phases = rng.sample(KILL_PHASES, len(KILL_PHASES))
+    workers: set[int] = set()
+    caught_in: list[str] = []  # phases whose traces a kill left: a model temp file, a model without its pointer
+    before = run_state(folder)
+    kept_rows: list[dict] = []
+    for phase in phases:
+        runner = _popen_run(spec, "--jobs", "1")
+        if phase == "start-up":
+            time.sleep(rng.uniform(0.5, 3.0))
+        else:
+            def worker_started() -> bool:
+                try:
+                    return read_json(folder / META_FILE)["pid"] not in workers
+                except (OSError, ValueError, KeyError):
+                    return False
+
+            _wait(worker_started, f"a worker ({phase})")
+            workers.add(read_json(folder / META_FILE)["pid"])
+            if phase == "training":
+                time.sleep(rng.uniform(0.0, 4.0))
+            else:
+                _wait(lambda: _checkpoint_event(folder, phase) or runner.poll() is not None, phase, poll=0.002)
+        assert runner.poll() is None, f"the run ended before the kill ({phase})"
+        os.killpg(runner.pid, signal.SIGKILL)
+        out, _ = runner.communicate()
+        _wait(lambda: lock_holder(folder) is None, "the killed worker's lock to go")
+        if before.resumes_at and phase != "start-up":
+            assert f"(resuming at {before.resumes_at:,} steps)" in out, out
+        if phase.startswith("model") and _checkpoint_event(folder, phase):
+            caught_in.append(phase)
+        if (folder / META_FILE).exists():  # a start-up kill may or may not have reached the worker
+            workers.add(read_json(folder / META_FILE)["pid"])
+        state = run_state(folder)
+        assert state.state in ("partial", "missing"), f"after a kill during {phase}: {state.describe()}"
+        assert state.resumes_at >= before.resumes_at, f"a kill during {phase} lost checkpointed steps"
+        rows = read_curve(folder / CURVE_FILE) if (folder / CURVE_FILE).exists() else []
+        assert rows[: len(kept_rows)] == kept_rows, f"a kill during {phase} changed checkpointed curve rows"
+        kept_rows = [row for row in rows if row["timesteps"] <= state.resumes_at]
+        before = state
+
+    assert before.resumes_at < total, "every kill must land before the run's end"
+    assert set(caught_in) == {"model file being written", "model written, pointer not yet"}, caught_in
+    assert f"partial at {before.steps:,} steps" in repro("list", str(spec)).stdout
+    final = repro("run", str(spec), "--smoke", "--jobs", "1")
+    assert final.returncode == 0, final.stdout + final.stderr
+    if before.resumes_at:
+        assert f"(resuming at {before.resumes_at:,} steps)" in final.stdout
+    assert run_state(folder).state == "done"
+    assert _steps(folder) == list(range(BUFFER, total + 1, BUFFER)), "no duplicate or missing rows"
+    assert read_curve(folder / CURVE_FILE)[: len(kept_rows)] == kept_rows
+    assert not list(folder.rglob("*.tmp")), "temp files of cut-off writes are cleaned up"
+    meta = read_json(folder / META_FILE)
+    assert meta["status"] == "complete" and meta["resumed_from_steps"] == before.resumes_at
+    assert {attempt["status"] for attempt in meta["previous_attempts"]} == {"running"}
+    assert len(meta["previous_attempts"]) == len(workers)
+
+
+# --- crashes: torn files rolled back -------------------------------------------------------------
+
+def _checkpoint(folder: Path, steps: int, rows: int) -> None:
+    (folder / CKPT_DIR).mkdir(exist_ok=True)
+    _zip(folder / CKPT_DIR / f"model_{steps}.zip")
+    atomic_write_json(folder / CKPT_DIR / CKPT_STATE, {"timesteps": steps, "rows": rows, "model": f"model_{steps}.zip"})
+
+
+def _partial(tmp_path: Path, curve: str, checkpoint: tuple[int, int] | None = (2048, 2)) -> Path:
+    folder = _run_folder(tmp_path, **{"meta.json": '{"status": "running"}', "curve.csv": curve})
+    if checkpoint:
+        _checkpoint(folder, *checkpoint)
+    return folder
+
+
+def test_a_torn_row_after_the_checkpoint_is_dropped_and_the_run_resumes(tmp_path: Path) -> None:
+    folder = _partial(tmp_path, _curve(2) + "3072,1.5,0.")
+    assert run_state(folder).state == "corrupt"
+    assert roll_back(folder) == ["curve.csv: dropped its torn last line '3072,1.5,0.', kept its 2 complete row(s)"]
+    assert (folder / CURVE_FILE).read_text() == _curve(2)
+    state = run_state(folder)
+    assert (state.state, state.steps, state.resumes_at) == ("partial", 2048, 2048)
+
+
+def test_a_torn_row_the_checkpoint_needs_restarts_the_run(tmp_path: Path) -> None:
+    folder = _partial(tmp_path, _curve(2)[:-6])
+    assert roll_back(folder) == [
+        "curve.csv: dropped its torn last line '2048,1.5,0.5,100.0,3,0,2.0,1', kept its 1 complete row(s)",
+        "ckpt/state.json: the checkpoint at 2,048 steps belongs to 2 curve rows, curve.csv has 1; "
+        "removed the checkpoint, so the run restarts from 0 steps",
+    ]
+    assert not (folder / CKPT_DIR).exists() and (folder / CURVE_FILE).read_text() == _curve(1)
+    assert run_state(folder).resumes_at == 0  # train discards the rows it cannot match to a checkpoint
+
+
+@pytest.mark.parametrize(
+    ("damage", "problem"),
+    [
+        (lambda f: (f / "ckpt/model_2048.zip").write_bytes((f / "ckpt/model_2048.zip").read_bytes()[:100]),
+         "unreadable (File is not a zip file)"),
+        (lambda f: (f / "ckpt/state.json").write_text('{"timesteps": 20'), "unreadable (Expecting"),
+        (lambda f: (f / "ckpt/model_2048.zip").unlink(), "unreadable ([Errno 2] No such file or directory"),
+    ],
+    ids=["model zip cut off", "state.json cut off", "model missing"],
+)
+def test_a_checkpoint_that_does_not_load_is_removed_and_the_run_restarts(damage, problem: str, tmp_path: Path) -> None:
+    folder = _partial(tmp_path, _curve(2))
+    damage(folder)
+    assert run_state(folder).state == "corrupt"
+    (note,) = roll_back(folder)
+    assert note.startswith(f"ckpt/state.json: {problem}") and note.endswith("the run restarts from 0 steps")
+    assert not (folder / CKPT_DIR).exists() and (folder / CURVE_FILE).read_text() == _curve(2)
+    assert run_state(folder).state == "partial"
+
+
+def test_unreadable_files_training_rewrites_and_temp_files_are_removed(tmp_path: Path) -> None:
+    folder = _partial(tmp_path, _curve(2))
+    (folder / "progress.json").write_text('{"timesteps": 2048, "to')
+    (folder / "meta.json").write_text("[1, 2]")
+    (folder / "ckpt" / ".model_3072.zip.abc.tmp").write_bytes(b"half")
+    notes = roll_back(folder)
+    assert notes == ["removed 1 temp file(s) of writes cut off by a crash",
+                     "meta.json: not a JSON object: list; removed it (the run writes it anew)",
+                     "progress.json: Unterminated string starting at: line 1 column 21 (char 20); "
+                     "removed it (the run writes it anew)"]
+    assert sorted(p.name for p in folder.iterdir()) == ["ckpt", "config.json", "curve.csv"]
+    assert run_state(folder).resumes_at == 2048 and roll_back(folder) == []
+
+
+@pytest.mark.parametrize(
+    ("files", "why"),
+    [
+        ({"curve.csv": _curve(2).replace("2048,1.5", "2048,x"), "meta.json": '{"status": "running"}'},
+         "a malformed complete line is no crash's doing"),
+        ({"curve.csv": _curve(2)[:-6], "meta.json": '{"status": "complete"}'}, "a finished run is a result"),
+        ({"curve.csv": _curve(2)[:-6], "meta.json": '{"status": "comp'}, "a policy and no readable meta"),
+    ],
+)
+def test_what_is_not_a_crash_or_is_finished_is_never_rolled_back(files: dict, why: str, tmp_path: Path) -> None:
+    folder = _run_folder(tmp_path, **files)
+    if "running" not in files["meta.json"]:
+        _zip(folder / POLICY_FILE)
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    assert roll_back(folder) == [], why
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
+    assert run_state(folder).state == "corrupt"
+
+
+@pytest.fixture(scope="module")
+def killed_at_first_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """A real 2-update smoke run kill -9ed right after its first checkpoint: (spec, results)."""
+    base = tmp_path_factory.mktemp("killed")
+    results = base / "results"
+    with pytest.MonkeyPatch.context() as env:
+        env.setenv("REPRO_RESULTS", str(results))
+        spec, (folder,) = _spec(base, "torn", 2 * BUFFER)
+        runner = _start_and_wait_for_a_checkpoint(spec, folder)
+        os.killpg(runner.pid, signal.SIGKILL)
+        runner.communicate()
+        _wait(lambda: lock_holder(folder) is None, "the killed worker's lock to go")
+        assert run_state(folder).resumes_at == BUFFER
+    return spec, results
+
+
+@pytest.mark.parametrize(
+    ("damage", "said", "resumed"),
+    [
+        (lambda f: (f / CURVE_FILE).write_text((f / CURVE_FILE).read_text() + "2048,-3.2,0."),
+         "rolled back curve.csv: dropped its torn last line '2048,-3.2,0.', kept its 1 complete row(s); "
+         "resumed from checkpoint at 1024 steps", BUFFER),
+        (lambda f: (f / CKPT_DIR / f"model_{BUFFER}.zip").write_bytes(b"PK\x03\x04"),
+         "removed the checkpoint, so the run restarts from 0 steps; no checkpoint: discarded 1 curve rows", 0),
+    ],
+    ids=["torn curve line", "cut-off checkpoint"],
+)
+def test_repro_run_rolls_back_torn_files_says_so_and_records_it(damage, said: str, resumed: int, tmp_path: Path,
+                                                                killed_at_first_checkpoint, repro) -> None:
+    spec, results = killed_at_first_checkpoint
+    shutil.copytree(results, tmp_path / "results")
+    (folder,) = (run_dir(c) for c in expand(load_spec(str(spec)), smoke=True))
+    first_row = read_curve(folder / CURVE_FILE)[0]
+    damage(folder)
+    assert "corrupt" in repro("status").stdout
+    result = repro("run", str(spec), "--smoke", "--jobs", "1")
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert said in result.stdout
+    assert _steps(folder) == [BUFFER, 2 * BUFFER] and run_state(folder).state == "done"
+    if resumed:
+        assert read_curve(folder / CURVE_FILE)[0] == first_row, "the complete rows are kept"
+    meta = read_json(folder / META_FILE)
+    assert meta["resumed_from_steps"] == resumed and meta["rolled_back"]
+    assert all(note in result.stdout for note in meta["rolled_back"])
+
+
+# --- Ctrl-C --------------------------------------------------------------------------------------
+
+@pytest.fixture
+def worker_here(monkeypatch: pytest.MonkeyPatch) -> dict:
+    """launch's worker side in this process; the worker sends its stdout/stderr to worker.log, so
+    the test's own are put back afterwards."""
+    saved = os.dup(1), os.dup(2)
+    state = {"in_run": False, "interrupted": False}
+    monkeypatch.setattr(launch, "_worker", state)
+    yield state
+    for fd, copy in zip((1, 2), saved):
+        os.dup2(copy, fd)
+        os.close(copy)
+
+
+def test_ctrl_c_while_a_run_is_set_up_stops_it_before_training(tmp_path: Path, worker_here: dict,
+                                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ctrl-C between the worker's start and train() (roll_back, config and meta writes) used to be
+    noted and then ignored, so the run trained to its end while the launcher waited for it."""
+    spec, (folder,) = _spec(tmp_path, "ctrlc_setup", 4 * BUFFER)
+    config = expand(load_spec(str(spec)), smoke=True)[0]
+
+    def ctrl_c_now(run: Path) -> list[str]:
+        worker_here["interrupted"] = True  # what _on_sigint does outside a run
+        return []
+
+    monkeypatch.setattr(launch, "roll_back", ctrl_c_now)
+    outcome = launch.train_one(config.to_dict(), str(folder), {}, False)
+    assert (outcome["status"], outcome["message"]) == ("interrupted", "stopped at 0 steps")
+    assert read_json(folder / META_FILE)["status"] == "interrupted"
+    assert not (folder / CURVE_FILE).exists(), "nothing trained"
+
+
+# --- corrupt files: reported, never plotted, never deleted silently ------------------------------
+
+def test_corrupt_finished_runs_are_reported_never_plotted_and_kept(tmp_path: Path, repro) -> None:
+    spec, folders = _spec(tmp_path, "damaged", 2 * BUFFER, k_b="[0.5, 1.0, 1.5]")
+    for config in expand(load_spec(str(spec)), smoke=True):
+        write_run(config, [10.0, 20.0])
+    torn, garbage, good = folders
+    (torn / CURVE_FILE).write_text((torn / CURVE_FILE).read_text()[:-9])
+    (garbage / META_FILE).write_text("\x00\x00garbage")
+    before = {p: p.read_bytes() for f in folders for p in f.rglob("*")  if p.is_file()}
+
+    status = repro("status").stdout
+    assert f"{torn.name:<60} corrupt (curve.csv: last line is cut off)" in status
+    assert f"{garbage.name:<60} corrupt (meta.json: Expecting value" in status
+    assert f"{good.name:<60} done" in status
+
+    plot = repro("plot", str(spec), "--smoke")
+    assert plot.returncode == 0, plot.stderr
+    assert "damaged: 2 run(s) not plotted:" in plot.stdout
+    assert "INL_kb0.5_biped_stepping_s0_smoke (corrupt (curve.csv: last line is cut off))" in plot.stdout
+    assert "INL_kb1_biped_stepping_s0_smoke (corrupt (meta.json: Expecting value" in plot.stdout
+    assert (tmp_path / "figures" / "damaged_smoke.png").is_file()
+
+    run = repro("run", str(spec), "--smoke")
+    assert run.returncode == 1 and "start " not in run.stdout
+    assert run.stdout.count("rerun with --force to retrain it") == 2
+    assert {p: p.read_bytes() for f in folders for p in f.rglob("*") if p.is_file()} == before, "nothing deleted"
+
+
+# --- concurrent use ------------------------------------------------------------------------------
+
+def test_two_concurrent_repro_runs_train_each_run_once(tmp_path: Path) -> None:
+    spec, folders = _spec(tmp_path, "together", BUFFER, k_b="[0.5, 1.0, 1.5]")
+    runners = [_popen_run(spec, "--jobs", "2") for _ in range(2)]
+    outputs = [runner.communicate(timeout=300)[0] for runner in runners]
+    assert [runner.returncode for runner in runners] == [0, 0], outputs
+    for folder in folders:
+        name = folder.name.rsplit("-", 1)[0]
+        meta = read_json(folder / META_FILE)
+        assert run_state(folder).state == "done" and _steps(folder) == [BUFFER]
+        assert meta["previous_attempts"] == [] and meta["resumed_from_steps"] == 0, "trained once, in one go"
+        trained = [out for out in outputs if f"done        together/{name}:" in out]
+        assert len(trained) == 1, f"{name} trained by {len(trained)} processes"
+        (skipped,) = [line for line in outputs[1 - outputs.index(trained[0])].splitlines()
+                      if line.startswith((f"busy        together/{name}:", f"cache hit   together/{name}:"))]
+        assert "running elsewhere (pid" in skipped or "finished elsewhere meanwhile" in skipped, skipped
+
+
+# --- numerical failure ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize(
+    ("blow_up", "failure"),
+    [
+        (lambda env, p: p.applyExternalForce(env.sim.robot_id, -1, [1e7, 0, 0], [0, 0, 0], p.LINK_FRAME,
+                                             physicsClientId=env.sim.client), "base speed beyond 20.0 m/s"),
+        (lambda env, p: p.resetBaseVelocity(env.sim.robot_id, [math.nan] * 3, [0, 0, 0],
+                                            physicsClientId=env.sim.client), "non-finite observation"),
+        (None, "non-finite observation"),  # a NaN action
+    ],
+    ids=["huge external force", "NaN state", "NaN action"],
+)
+def test_a_simulator_blow_up_ends_the_episode_with_a_reason(blow_up, failure: str) -> None:
+    import pybullet as p
+
+    from repro.env import InstructionEnv
+
+    env = InstructionEnv("biped_stepping", method="INL", k_b=0.5)
+    try:
+        env.reset(seed=0)
+        action = np.zeros(12)
+        if blow_up is None:
+            action[:] = np.nan
+        else:
+            blow_up(env, p)
+        obs, reward, terminated, truncated, info = env.step(action)
+        assert terminated and not truncated and info["failure"] == failure
+        assert np.all(np.isfinite(obs)) and reward == 0.0, "nothing non-finite reaches the learner"
+        obs, _ = env.reset(seed=0)
+        obs, reward, terminated, _, info = env.step(np.zeros(12))
+        assert info["failure"] is None and not terminated and np.all(np.isfinite(obs)), "a reset recovers"
+    finally:
+        env.close()
+
+
+def test_a_diverged_training_is_recorded_failed_and_shown_by_status_and_list(
+    tmp_path: Path, worker_here: dict, monkeypatch: pytest.MonkeyPatch, repro,
+) -> None:
+    """Non-finite weights after an update: train raises TrainingDiverged; the launcher records it."""
+    from stable_baselines3 import PPO
+
+    spec, (folder,) = _spec(tmp_path, "diverges", 2 * BUFFER)
+    config = expand(load_spec(str(spec)), smoke=True)[0]
+    update = PPO.train
+
+    def diverging_update(self: PPO) -> None:
+        update(self)
+        next(self.policy.parameters()).data.fill_(math.nan)
+
+    monkeypatch.setattr(PPO, "train", diverging_update)
+    outcome = launch.train_one(config.to_dict(), str(folder), {}, False)
+    message = "training diverged: non-finite values in network parameter 'log_std'"
+    assert (outcome["status"], outcome["message"]) == ("failed", message)
+    meta = read_json(folder / META_FILE)
+    assert meta["status"] == "failed" and meta["error"] == message and "TrainingDiverged" in meta["traceback"]
+    assert f"{folder.name:<60} missing (failed)  [smoke]\n    last attempt failed: {message}" in repro("status").stdout
+    assert f"missing (failed)  [smoke]\n         last attempt failed: {message}" in repro("list", str(spec)).stdout
+
+
+def test_an_absurd_learning_rate_fails_the_run_with_a_one_line_error(tmp_path: Path, repro) -> None:
+    """The real thing: lr 1e6 blows the policy's std to 0/inf within the first update. train.py
+    meets it as torch's ValueError, not TrainingDiverged (docs/robustness.md, open points)."""
+    spec, _ = _spec(tmp_path, "lr", 2 * BUFFER)
+    spec.write_text(spec.read_text().replace("batch_size = 256", "batch_size = 256\nlearning_rate = 1e6"))
+    (folder,) = (run_dir(c) for c in expand(load_spec(str(spec)), smoke=True))
+    result = repro("run", str(spec), "--smoke", "--jobs", "1")
+    assert result.returncode == 1 and "Traceback" not in result.stdout + result.stderr
+    (line,) = [line for line in result.stdout.splitlines() if line.startswith("FAILED")]
+    assert "ValueError: Expected parameter" in line and len(line) < 1000
+    meta = read_json(folder / META_FILE)
+    assert meta["status"] == "failed" and meta["error"] in line and "\n" not in meta["error"]
+    assert f"last attempt failed: {meta['error']}" in repro("status").stdout
