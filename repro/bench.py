@@ -1,7 +1,10 @@
 """`repro bench`: physics, env and training throughput for both robots, measured side by side.
 
 1. physics: raw `stepSimulation` calls/s at the robot's physics step (robot standing, one process);
-2. env: InstructionEnv steps/s with random actions, one process per core, summed over the cores;
+2. env: InstructionEnv steps/s with random actions drawn as the untrained policy draws them
+   (Gaussian, the initial std of repro/data/ppo.toml), one process per core, summed over the cores;
+   uniform actions would make the robot fall within ~20 steps and time mostly falls and resets,
+   which training does not see;
 3. training: PPO steps/s exactly as `repro run` trains (the fig5/fig6 INL config, paper settings),
    one run per core, summed; timed from each run's own curve (model set-up and imports excluded).
 The ratio 3/2 says how much of the simulator's speed training keeps. Results go to
@@ -56,13 +59,15 @@ def physics_rate(robot_name: str, seconds: float) -> float:
 def _env_worker(robot_name: str, seconds: float) -> tuple[int, float]:
     _single_thread()
     from repro.env import InstructionEnv
+    from repro.spec import load_ppo_defaults
 
     env = InstructionEnv(f"{robot_name}_stepping", method="INL", k_b=0.5)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
+    std = float(np.exp(load_ppo_defaults()["log_std_init"]))
     steps, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
-        _, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, env.robot.n_joints))
+        _, _, terminated, truncated, _ = env.step(rng.normal(0.0, std, env.robot.n_joints))
         steps += 1
         if terminated or truncated:
             env.reset()

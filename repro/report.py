@@ -33,6 +33,8 @@ NARROW = ("biped_march_walk", "biped_jump", "biped_hop")  # paper Sec. V.C: narr
 WIDE = ("biped_walk", "biped_level_walk")
 
 REPRODUCED, NOT_REPRODUCED, NOT_YET_RUN, SMOKE_ONLY = "reproduced", "not reproduced", "not yet run", "smoke only"
+# full-length runs with at least one complete seed per curve, but not all seeds yet
+PROVISIONALLY_REPRODUCED, PROVISIONALLY_NOT = "provisionally reproduced", "provisionally not reproduced"
 
 
 # --- numbers of one curves figure ----------------------------------------------------------------
@@ -405,7 +407,10 @@ def judge(claim: Claim, cache: dict[tuple[str, bool], Any]) -> Result:
         label += ", incomplete: provisional"
         if all(d.usable for d in source.values()):
             measures, checks = claim.judge({f: _prepared(d) for f, d in source.items()})
-            return Result(NOT_YET_RUN, label, measures, checks, missing, {c for d in source.values() for c in d.commits})
+            verdict = NOT_YET_RUN
+            if source is full:
+                verdict = PROVISIONALLY_REPRODUCED if all(c.passed for c in checks) else PROVISIONALLY_NOT
+            return Result(verdict, label, measures, checks, missing, {c for d in source.values() for c in d.commits})
     return Result(NOT_YET_RUN, "none", missing=missing)
 
 
@@ -471,6 +476,9 @@ def _markdown(results: list[tuple[Claim, Result]], figures: list[FigureStats]) -
         f"- **{NOT_REPRODUCED}**: those runs are complete and at least one check fails.",
         f"- **{SMOKE_ONLY}**: the full runs are incomplete but the shortened (smoke) runs are complete; their numbers "
         "are shown, labelled, and never count as reproduced.",
+        f"- **{PROVISIONALLY_REPRODUCED}** / **{PROVISIONALLY_NOT}**: every curve of the claim has at least one "
+        "complete full-length seed, but not all its seeds; the checks are judged on the seeds there are, and the "
+        "missing runs are listed.",
         f"- **{NOT_YET_RUN}**: neither is complete; the missing full runs are listed. Numbers, if shown, come from "
         "the runs that are complete and are provisional.",
         "",

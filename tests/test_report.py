@@ -142,10 +142,11 @@ def test_smoke_runs_give_smoke_only_never_reproduced() -> None:
     assert [results[n].verdict for n in (4, 5, 6)] == [report.NOT_YET_RUN] * 3
 
 
-def test_missing_runs_mean_not_yet_run_listing_them_with_provisional_numbers() -> None:
-    write_curves("fig7", kb_curves(False), skip=lambda c: c.k_b == 1.2 and c.seed == 1)
+@pytest.mark.parametrize("reproduce", [True, False])
+def test_missing_seeds_give_a_provisional_verdict_listing_them(reproduce: bool) -> None:
+    write_curves("fig7", kb_curves(fail=not reproduce), skip=lambda c: c.k_b == 1.2 and c.seed == 1)
     result = report.judge(report.CLAIMS[3], {})
-    assert result.verdict == report.NOT_YET_RUN
+    assert result.verdict == (report.PROVISIONALLY_REPRODUCED if reproduce else report.PROVISIONALLY_NOT)
     assert result.missing == ["fig7: INL_kb1.2_biped_stepping_s1 (missing)"]
     assert result.source == "full runs, incomplete: provisional" and result.measures
 
