@@ -389,28 +389,29 @@ def _prepared(data: FigureRuns | FigureRanges) -> FigureStats | FigureRanges:
 
 
 def judge(claim: Claim, cache: dict[tuple[str, bool], Any]) -> Result:
-    """Verdict of one claim: full runs if complete, else smoke runs ('smoke only'), else 'not yet run'."""
+    """Verdict of one claim from the best evidence there is: complete full runs, full runs with a
+    seed per curve (provisional), complete smoke runs ('smoke only'), else 'not yet run'."""
     def data(smoke: bool) -> dict[str, Any]:
         return {f: cache.setdefault((f, smoke), _load(f, smoke)) for f in claim.figures}
 
     full, smoke = data(False), data(True)
     missing = [f"{f}: {item}" for f, d in full.items() for item in d.missing]
-    for source, label in ((full, "full runs"), (smoke, "SHORTENED (smoke) runs")):
-        if all(d.complete for d in source.values()):
-            measures, checks = claim.judge({f: _prepared(d) for f, d in source.items()})
-            if source is full:
-                verdict = REPRODUCED if all(c.passed for c in checks) else NOT_REPRODUCED
-            else:
-                verdict = SMOKE_ONLY
-            return Result(verdict, label, measures, checks, missing, {c for d in source.values() for c in d.commits})
-    for source, label in ((full, "full runs"), (smoke, "SHORTENED (smoke) runs")):
-        label += ", incomplete: provisional"
-        if all(d.usable for d in source.values()):
-            measures, checks = claim.judge({f: _prepared(d) for f, d in source.items()})
-            verdict = NOT_YET_RUN
-            if source is full:
-                verdict = PROVISIONALLY_REPRODUCED if all(c.passed for c in checks) else PROVISIONALLY_NOT
-            return Result(verdict, label, measures, checks, missing, {c for d in source.values() for c in d.commits})
+
+    def result(source: dict[str, Any], label: str, verdict_of: Callable[[bool], str]) -> Result:
+        measures, checks = claim.judge({f: _prepared(d) for f, d in source.items()})
+        verdict = verdict_of(all(c.passed for c in checks))
+        return Result(verdict, label, measures, checks, missing, {c for d in source.values() for c in d.commits})
+
+    # Best evidence first: complete full runs, then full runs with a seed per curve, then smoke runs.
+    if all(d.complete for d in full.values()):
+        return result(full, "full runs", lambda ok: REPRODUCED if ok else NOT_REPRODUCED)
+    if all(d.usable for d in full.values()):
+        return result(full, "full runs, incomplete: provisional",
+                      lambda ok: PROVISIONALLY_REPRODUCED if ok else PROVISIONALLY_NOT)
+    if all(d.complete for d in smoke.values()):
+        return result(smoke, "SHORTENED (smoke) runs", lambda ok: SMOKE_ONLY)
+    if all(d.usable for d in smoke.values()):
+        return result(smoke, "SHORTENED (smoke) runs, incomplete: provisional", lambda ok: NOT_YET_RUN)
     return Result(NOT_YET_RUN, "none", missing=missing)
 
 

@@ -144,6 +144,7 @@ def test_smoke_runs_give_smoke_only_never_reproduced() -> None:
 
 @pytest.mark.parametrize("reproduce", [True, False])
 def test_missing_seeds_give_a_provisional_verdict_listing_them(reproduce: bool) -> None:
+    write_curves("fig7", kb_curves(fail=False), smoke=True)  # complete smoke runs do not outrank full ones
     write_curves("fig7", kb_curves(fail=not reproduce), skip=lambda c: c.k_b == 1.2 and c.seed == 1)
     result = report.judge(report.CLAIMS[3], {})
     assert result.verdict == (report.PROVISIONALLY_REPRODUCED if reproduce else report.PROVISIONALLY_NOT)
