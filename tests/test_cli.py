@@ -87,7 +87,7 @@ def _start_and_wait_for_a_checkpoint(spec: Path, folder: Path) -> subprocess.Pop
 
 def test_ctrl_c_stops_records_interrupted_and_says_how_to_resume(tmp_path: Path) -> None:
     spec = tmp_path / "ctrlc.toml"
-    spec.write_text(SPEC.format(steps=8192))
+    spec.write_text(SPEC.format(steps=102400))  # long: Ctrl-C must land mid-run even on a loaded machine
     folder = run_dir(expand(load_spec(str(spec)), smoke=True)[0])
     runner = _start_and_wait_for_a_checkpoint(spec, folder)
     os.killpg(runner.pid, signal.SIGINT)  # what Ctrl-C on a terminal does

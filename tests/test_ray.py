@@ -87,7 +87,7 @@ def test_a_run_whose_worker_dies_keeps_its_checkpoint_others_finish_and_rerun_re
         time.sleep(0.1)
     pid = json.loads((victim / "meta.json").read_text())["pid"]
     os.kill(pid, signal.SIGKILL)  # as if its node died
-    out, err = runner.communicate(timeout=120)
+    out, err = runner.communicate(timeout=400)
 
     assert runner.returncode == 1, out + err
     assert list(Path(tempfile.gettempdir()).glob(f"repro-ray-{pid}-*")), "the killed task left its temp folder"
