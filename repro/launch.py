@@ -120,13 +120,15 @@ def train_one(config_dict: dict[str, Any], folder: str, meta_base: dict[str, Any
         return {**outcome, "status": "busy", "message": str(exc)}
 
 
-def settle(run: Path, force: bool) -> tuple[dict[str, str] | None, list[str], int]:
+def settle(run: Path, force: bool, repair: bool = True) -> tuple[dict[str, str] | None, list[str], int]:
     """Under the run's lock, before training: undo what a crash left (or clear it for --force).
 
     Returns (an outcome if the run must not train now, what was rolled back, the step it resumes
-    at); every backend calls this, so local and Ray runs treat a folder alike.
+    at); every backend calls this, so local and Ray runs treat a folder alike. `repair=False` skips
+    the rollback: the Ray driver assembles a folder from files pulled at different moments, which
+    the rollback's consistency checks do not yet understand.
     """
-    rolled_back = [] if force else roll_back(run)  # what a crash left, undone before anything reads it
+    rolled_back = [] if force or not repair else roll_back(run)  # a crash's leftovers, undone first
     state = run_state(run)
     if force:
         _clear(run)

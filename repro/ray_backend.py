@@ -290,11 +290,9 @@ class RayBackend:
         outcome = {"name": config.name, "figure": config.figure, "folder": str(run)}
         try:
             with run_lock(run):
-                verdict, rolled_back, _ = settle(run, force)
+                verdict, _, _ = settle(run, force, repair=False)
                 if verdict is not None:
                     return {**outcome, **verdict}
-                if rolled_back:
-                    print(f"{run.name}: rolled back {'; '.join(rolled_back)}", flush=True)
                 ref = _train_task.remote(config_dict, run.name, _resume_files(run), meta_base,
                                          key_ingredients(config), self._inbox)
                 return {**outcome, **self._follow(ref, run)}
