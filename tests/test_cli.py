@@ -77,6 +77,9 @@ def _start_and_wait_for_a_checkpoint(spec: Path, folder: Path) -> subprocess.Pop
         [sys.executable, "-m", "repro.cli", "run", str(spec), "--smoke", "--jobs", "1"], cwd=ROOT,
         env=dict(os.environ, PYTHONPATH=str(ROOT)), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         start_new_session=True,
+        # a terminal's Ctrl-C reaches a foreground job; a suite started in the background (`cmd &`)
+        # inherits SIGINT ignored, which Python keeps, so give the child the default disposition
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 120
     while not ((folder / "ckpt" / "state.json").exists() and (folder / "curve.csv").exists()):
