@@ -227,7 +227,10 @@ def run_state(folder: Path) -> RunState:
     status = meta.get("status")
     common = {"resumes_at": resumes_at, "smoke": smoke, "meta_status": status, "error": meta.get("error"),
               "config": config}
-    if status == "complete" and POLICY_FILE in parsed and curve:
+    # Done = the launcher marked it complete (only after train wrote policy.zip) and its curve parses.
+    # policy.zip itself may be absent: git keeps only the policies Figs. 10-12 need (.gitignore), and
+    # a fresh clone must still see the other finished runs as results, never retrain over them.
+    if status == "complete" and curve:
         return RunState("done", steps=steps, **common)
     if steps > 0 or POLICY_FILE in parsed:
         return RunState("partial", steps=steps, **common)
@@ -277,14 +280,13 @@ def run_folders(figure: str | None = None) -> list[Path]:
 
 def holds_result(folder: Path) -> bool:
     """Whether the folder holds a finished run: train writes policy.zip last, then the launcher marks
-    meta.json complete. Such a folder (also one whose meta.json no longer says) is a result that
-    only --force may replace, so roll_back never touches it."""
-    if not (folder / POLICY_FILE).exists():
-        return False
+    meta.json complete. Such a folder (meta.json complete, with or without the policy git does not
+    keep; or a policy whose meta.json no longer says) is a result that only --force may replace, so
+    roll_back never touches it."""
     try:
         return _read_object(folder / META_FILE).get("status") == "complete"
     except (OSError, ValueError):
-        return True
+        return (folder / POLICY_FILE).exists()
 
 
 def roll_back(folder: Path) -> list[str]:

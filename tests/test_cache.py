@@ -152,12 +152,15 @@ def test_missing(tmp_path: Path) -> None:
     assert run_state(_run_folder(tmp_path, **{"meta.json": '{"status": "running"}'})).state == "missing"
 
 
-def test_done_needs_complete_meta_policy_and_curve(tmp_path: Path) -> None:
-    folder = _run_folder(tmp_path, **{"meta.json": '{"status": "complete"}', "curve.csv": _curve(2)})
-    assert run_state(folder).describe() == "partial at 2,048 steps"
+def test_done_needs_complete_meta_and_curve_not_the_policy_git_does_not_keep(tmp_path: Path) -> None:
+    folder = _run_folder(tmp_path, **{"meta.json": '{"status": "running"}', "curve.csv": _curve(2)})
     _zip(folder / "policy.zip")
+    assert run_state(folder).describe() == "partial at 2,048 steps"
+    (folder / "meta.json").write_text('{"status": "complete"}')
     state = run_state(folder)
     assert (state.state, state.steps, state.smoke, state.config) == ("done", 2048, True, CONFIG)
+    (folder / "policy.zip").unlink()  # a fresh clone of a run whose policy is git-ignored
+    assert run_state(folder).state == "done"
 
 
 def test_partial_steps_from_curve_or_checkpoint(tmp_path: Path) -> None:
