@@ -15,7 +15,7 @@ import numpy as np
 from repro import paths
 from repro.errors import ReproError
 from repro.feedforward import Gait, gait_names, load_gait
-from repro.robots import CONTROL_DT_S, load_robot
+from repro.robots import CONTROL_DT_S
 
 DOCS_IMG_DIR = paths.ROOT / "docs" / "img"
 
