@@ -20,7 +20,7 @@ import numpy as np
 from repro import paths
 from repro.errors import ReproError
 from repro.robots import Robot, load_robot
-from repro.tomlfile import check_keys, closest, expect_number, read_toml
+from repro.tomlfile import check_keys, closest, expect_number, expect_string, read_toml
 
 SHAPES = ("sine", "ramp")
 _GAIT_KEYS = {"name", "robot", "period_s", "reward", "segments"}
@@ -121,7 +121,7 @@ def _parse_segment(where: str, raw: Any, robot: Robot) -> Segment:
     if not isinstance(raw, dict):
         raise ReproError(f"{where}: each segment must be a table, got {raw!r}")
     check_keys(where, raw, _SEGMENT_KEYS, _SEGMENT_OPTIONAL)
-    if raw["shape"] not in SHAPES:
+    if not isinstance(raw["shape"], str) or raw["shape"] not in SHAPES:
         raise ReproError(f"{where}: key 'shape' = {raw['shape']!r}{closest(str(raw['shape']), SHAPES)}; allowed: sine, ramp")
     repeat = raw.get("repeat", True)
     if not isinstance(repeat, bool):
@@ -147,6 +147,8 @@ def load_gait(name: str) -> Gait:
     raw = read_toml(path)
     where = str(path)
     check_keys(where, raw, _GAIT_KEYS, _GAIT_OPTIONAL)
+    for key in ("name", "robot", "reward", *(k for k in ("description", "design") if k in raw)):
+        expect_string(where, key, raw[key])
     if raw["name"] != name:
         raise ReproError(f"{where}: key 'name' = {raw['name']!r} must equal the file name '{name}'")
     robot = load_robot(raw["robot"])

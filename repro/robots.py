@@ -13,7 +13,7 @@ import numpy as np
 
 from repro import paths
 from repro.errors import ReproError
-from repro.tomlfile import check_keys, closest, expect_number, read_toml
+from repro.tomlfile import check_keys, closest, expect_names, expect_number, expect_string, read_toml
 
 _ROBOT_KEYS = {
     "name", "description", "urdf", "kp_nm_per_rad", "kd_nms_per_rad", "torque_limit_nm",
@@ -71,6 +71,7 @@ def robot_names() -> list[str]:
 
 
 def _resolve_urdf(where: str, spec: str) -> Path:
+    spec = expect_string(where, "urdf", spec)
     if spec.startswith("pybullet_data:"):
         import pybullet_data
 
@@ -92,6 +93,8 @@ def load_robot(name: str) -> Robot:
     where = str(path)
     optional = {"description", "sync_pairs", "foot_lateral_friction"}
     check_keys(where, raw, _ROBOT_KEYS - optional, optional)
+    for key in ("name", "urdf", *(("description",) if "description" in raw else ())):
+        expect_string(where, key, raw[key])
     if raw["name"] != name:
         raise ReproError(f"{where}: key 'name' = {raw['name']!r} must equal the file name '{name}'")
     joints = raw["joints"]
@@ -101,6 +104,8 @@ def load_robot(name: str) -> Robot:
     for i, joint in enumerate(joints):
         jwhere = f"{where}: joints[{i}]"
         check_keys(jwhere, joint, _JOINT_KEYS)
+        expect_string(jwhere, "name", joint["name"])
+        expect_string(jwhere, "urdf_joint", joint["urdf_joint"])
         lo = expect_number(jwhere, "lower_deg", joint["lower_deg"])
         hi = expect_number(jwhere, "upper_deg", joint["upper_deg"])
         if not lo < 0.0 < hi:
@@ -118,8 +123,12 @@ def load_robot(name: str) -> Robot:
     if abs(CONTROL_DT_S / dt - round(CONTROL_DT_S / dt)) > 1e-6:
         raise ReproError(f"{where}: key 'physics_dt_s' = {dt} must divide the 0.01 s control step")
     pairs = []
-    for pair in raw.get("sync_pairs", []):
-        if len(pair) != 2 or any(j not in names for j in pair):
+    sync_pairs = raw.get("sync_pairs", [])
+    if not isinstance(sync_pairs, list):
+        raise ReproError(f"{where}: key 'sync_pairs' must be a list of [joint, joint] pairs, got {sync_pairs!r}")
+    for pair in sync_pairs:
+        expect_names(where, "sync_pairs", pair, length=2)
+        if any(j not in names for j in pair):
             raise ReproError(f"{where}: key 'sync_pairs' entry {pair!r} must name two joints of this robot")
         pairs.append((names.index(pair[0]), names.index(pair[1])))
     return Robot(
@@ -133,7 +142,7 @@ def load_robot(name: str) -> Robot:
         hung_base_height_m=float(raw["hung_base_height_m"]),
         physics_dt_s=dt,
         foot_lateral_friction=expect_number(where, "foot_lateral_friction", raw.get("foot_lateral_friction", 1.0), low=0.0),
-        feet=tuple(raw["feet"]),
+        feet=tuple(expect_names(where, "feet", raw["feet"])),
         joint_names=tuple(names),
         urdf_joints=tuple(urdf_joints),
         lower_rad=np.radians(lower),

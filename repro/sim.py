@@ -13,6 +13,8 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
+from repro import paths
+from repro.errors import ReproError
 from repro.robots import Robot
 
 GRAVITY_M_S2 = 9.81
@@ -66,7 +68,11 @@ class Simulation:
             by_link[info[12].decode()] = index
         missing = [j for j in robot.urdf_joints if j not in by_joint] + [f for f in robot.feet if f not in by_link]
         if missing:
-            raise ValueError(f"{robot.urdf_path}: no joint/link named {missing} (robot table '{robot.name}')")
+            p.disconnect(physicsClientId=c)
+            raise ReproError(
+                f"{paths.ROBOTS_DIR / (robot.name + '.toml')}: keys 'urdf_joint'/'feet' name {missing}, which "
+                f"{robot.urdf_path.name} does not have; its joints: {', '.join(by_joint)}; links: {', '.join(by_link)}"
+            )
         self.joint_ids = [by_joint[j] for j in robot.urdf_joints]
         self.foot_ids = [by_link[f] for f in robot.feet]
         for foot in self.foot_ids:

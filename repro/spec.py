@@ -163,10 +163,7 @@ def load_spec(figure: str) -> Spec:
 
 
 def _load(path: Path, chain: tuple[Path, ...]) -> Spec:
-    try:
-        raw = read_toml(path)
-    except (OSError, UnicodeDecodeError) as exc:  # read_toml turns only a missing file and bad syntax into words
-        raise ReproError(f"{path}: cannot be read as a TOML spec ({exc}); allowed: a UTF-8 text file") from None
+    raw = read_toml(path, "spec")
     where = str(path)
     if "kind" not in raw:
         raise ReproError(f"{where}: missing required key 'kind'; allowed: {', '.join(KINDS)}")

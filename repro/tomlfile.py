@@ -1,6 +1,7 @@
 """Read the project's TOML data files with errors a user can act on (file, line, key, allowed)."""
 
 import difflib
+import math
 import tomllib
 from pathlib import Path
 from typing import Any, Iterable
@@ -8,8 +9,9 @@ from typing import Any, Iterable
 from repro.errors import ReproError
 
 
-def read_toml(path: Path) -> dict[str, Any]:
-    """Parse `path`; a syntax error names the file and line instead of raising a traceback."""
+def read_toml(path: Path, what: str = "file") -> dict[str, Any]:
+    """Parse `path`; a missing, unreadable or non-UTF-8 file or a syntax error (with its line)
+    becomes a ReproError naming the file, instead of a traceback. `what` names the file's role."""
     try:
         with open(path, "rb") as handle:
             return tomllib.load(handle)
@@ -17,6 +19,8 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise ReproError(f"{path}: file not found") from None
     except tomllib.TOMLDecodeError as exc:
         raise ReproError(f"{path}: TOML syntax error: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ReproError(f"{path}: cannot be read as a TOML {what} ({exc}); allowed: a UTF-8 text file") from None
 
 
 def closest(word: str, choices: Iterable[str]) -> str:
@@ -27,6 +31,8 @@ def closest(word: str, choices: Iterable[str]) -> str:
 
 def check_keys(where: str, table: dict[str, Any], required: set[str], optional: set[str] = frozenset()) -> None:
     """Reject unknown keys (with a suggestion) and missing required ones."""
+    if not isinstance(table, dict):
+        raise ReproError(f"{where}: must be a table (key = value lines), got {table!r}")
     allowed = required | optional
     for key in table:
         if key not in allowed:
@@ -39,11 +45,34 @@ def check_keys(where: str, table: dict[str, Any], required: set[str], optional: 
 
 
 def expect_number(where: str, key: str, value: Any, low: float | None = None, high: float | None = None) -> float:
-    """A real number within [low, high]; bools are not numbers here."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ReproError(f"{where}: key '{key}' must be a number, got {value!r}")
+    """A finite real number within [low, high]; bools are not numbers here, nor are nan and inf."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ReproError(f"{where}: key '{key}' must be a finite number, got {value!r}")
     if (low is not None and value < low) or (high is not None and value > high):
         lo = "-inf" if low is None else low
         hi = "inf" if high is None else high
         raise ReproError(f"{where}: key '{key}' = {value!r} is outside the allowed range [{lo}, {hi}]")
     return float(value)
+
+
+def expect_string(where: str, key: str, value: Any) -> str:
+    """A non-empty string (a name, a file, a description)."""
+    if not isinstance(value, str) or not value:
+        raise ReproError(f"{where}: key '{key}' must be a non-empty string, got {value!r}")
+    return value
+
+
+def expect_table(where: str, value: Any, what: str) -> dict[str, Any]:
+    """A TOML table; `what` says what the table should hold, for the message."""
+    if not isinstance(value, dict):
+        raise ReproError(f"{where}: must be a table of {what}, got {value!r}")
+    return value
+
+
+def expect_names(where: str, key: str, value: Any, length: int | None = None) -> list[str]:
+    """A non-empty list of distinct non-empty strings (of exactly `length` items if given)."""
+    wanted = f"a list of {length} names" if length else "a non-empty list of distinct names"
+    if (not isinstance(value, list) or not value or (length is not None and len(value) != length)
+            or not all(isinstance(v, str) and v for v in value) or len(set(value)) != len(value)):
+        raise ReproError(f"{where}: key '{key}' must be {wanted}, got {value!r}")
+    return value

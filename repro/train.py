@@ -21,6 +21,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from repro.cache import CURVE_COLUMNS, atomic_write_bytes, atomic_write_json, atomic_write_text, csv_text, read_curve
 from repro.env import InstructionEnv
@@ -33,13 +34,34 @@ class TrainingDiverged(ReproError):
     """Non-finite network weights or losses: the run stops and says so in its metadata."""
 
 
-def make_env(config: Any) -> DummyVecEnv:
+class SerialVecEnv(DummyVecEnv):
+    """DummyVecEnv without its per-step deepcopy of the infos (8 % of a rollout's time).
+
+    The copy guards against an env that reuses one info dict between steps; InstructionEnv and
+    Monitor build a fresh dict every step, so handing the dicts on is safe and changes nothing else
+    (same terminal_observation, TimeLimit.truncated and auto-reset as DummyVecEnv.step_wait).
+    """
+
+    def step_wait(self) -> VecEnvStepReturn:
+        for i, env in enumerate(self.envs):
+            obs, self.buf_rews[i], terminated, truncated, info = env.step(self.actions[i])
+            self.buf_dones[i] = terminated or truncated
+            info["TimeLimit.truncated"] = truncated and not terminated
+            if self.buf_dones[i]:
+                info["terminal_observation"] = obs
+                obs, self.reset_infos[i] = env.reset()
+            self._save_obs(i, obs)
+            self.buf_infos[i] = info
+        return self._obs_from_buf(), np.copy(self.buf_rews), np.copy(self.buf_dones), list(self.buf_infos)
+
+
+def make_env(config: Any) -> SerialVecEnv:
     """`n_envs` envs in this process: one batched policy call serves them all (the speed lever)."""
 
     def one() -> Monitor:
         return Monitor(InstructionEnv(gait=config.gait, method=config.method, k_b=config.k_b, reward=config.reward))
 
-    return DummyVecEnv([one for _ in range(int(config.ppo["n_envs"]))])
+    return SerialVecEnv([one for _ in range(int(config.ppo["n_envs"]))])
 
 
 def build_model(config: Any, env: DummyVecEnv, tb_dir: Path) -> PPO:
@@ -141,6 +163,12 @@ class _CurveAndCheckpoints(BaseCallback):
 
 
 def _check_finite(model: PPO) -> None:
+    """After each update: the losses SB3 logged and every network parameter must be finite."""
+    logged = model.logger.name_to_value
+    for name in ("train/loss", "train/value_loss", "train/policy_gradient_loss", "train/std"):
+        value = logged.get(name)
+        if value is not None and not (math.isfinite(value) and (value > 0.0 or name != "train/std")):
+            raise TrainingDiverged(f"training diverged: {name.removeprefix('train/')} = {value} after the update")
     for name, tensor in model.policy.state_dict().items():
         if not torch.isfinite(tensor).all():
             raise TrainingDiverged(f"training diverged: non-finite values in network parameter '{name}'")
@@ -184,6 +212,9 @@ def _resume(run_dir: Path, env: DummyVecEnv) -> tuple[PPO | None, list[dict[str,
 def train(config: Any, run_dir: Path) -> str:
     """Train `config` into `run_dir` (resuming if possible); returns a one-line note on how it started."""
     torch.set_num_threads(1)
+    # torch.distributions re-checks every Normal's arguments on each policy call; skipping that
+    # only changes how a diverged std is reported (TrainingDiverged after the update, not a ValueError)
+    torch.distributions.Distribution.set_default_validate_args(False)
     run_dir.mkdir(parents=True, exist_ok=True)
     env = make_env(config)
     try:

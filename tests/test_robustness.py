@@ -140,21 +140,51 @@ def test_a_spec_using_a_bad_gait_file_names_the_spec_and_the_gait_file(data_copy
     assert not (tmp_path / "results").exists()
 
 
-FROZEN_LOADER_BUGS = {  # repro/robots.py and feedforward.py are frozen: reported, tracked here until fixed
-    "robot urdf not a string": ("ROBOTS_DIR", "biped", 'urdf = "ranger_max.urdf"', "urdf = 3"),
+WRONG_ROBOT_AND_GAIT_VALUES = {  # case: (folder, file, old text, new text, words the message must hold)
+    "robot urdf not a string": ("ROBOTS_DIR", "biped", 'urdf = "ranger_max.urdf"', "urdf = 3",
+                                ["biped.toml", "key 'urdf' must be a non-empty string, got 3"]),
     "robot sync pair not a list": ("ROBOTS_DIR", "biped", 'sync_pairs = [["L_hip_pitch", "R_hip_pitch"],',
-                                   "sync_pairs = [1,"),
-    "gait robot not a string": ("GAITS_DIR", "biped_walk", 'robot = "biped"', 'robot = ["biped"]'),
+                                   "sync_pairs = [1,", ["biped.toml", "key 'sync_pairs' must be a list of 2 names, got 1"]),
+    "robot feet a string": ("ROBOTS_DIR", "biped", 'feet = ["L_foot", "R_foot"]', 'feet = "L_foot"',
+                            ["biped.toml", "key 'feet' must be a non-empty list of distinct names, got 'L_foot'"]),
+    "robot number nan": ("ROBOTS_DIR", "biped", "kp_nm_per_rad = 2000.0", "kp_nm_per_rad = nan",
+                         ["biped.toml", "key 'kp_nm_per_rad' must be a finite number, got nan"]),
+    "robot joint not a table": ("ROBOTS_DIR", "biped", '  { name = "L_hip_yaw", ', '  3, { name = "L_hip_yaw", ',
+                                ["biped.toml: joints[0]: must be a table (key = value lines), got 3"]),
+    "gait robot not a string": ("GAITS_DIR", "biped_walk", 'robot = "biped"', 'robot = ["biped"]',
+                                ["biped_walk.toml", "key 'robot' must be a non-empty string, got ['biped']"]),
+    "gait robot a number": ("GAITS_DIR", "biped_walk", 'robot = "biped"', "robot = 3",
+                            ["biped_walk.toml", "key 'robot' must be a non-empty string, got 3"]),
+    "gait period inf": ("GAITS_DIR", "biped_walk", "period_s = 0.8", "period_s = inf",
+                        ["biped_walk.toml", "key 'period_s' must be a finite number, got inf"]),
+    "gait shape a number": ("GAITS_DIR", "biped_walk", 'shape = "sine"', "shape = 1",
+                            ["biped_walk.toml", "segments[", "key 'shape' = 1", "allowed: sine, ramp"]),
 }
 
 
-@pytest.mark.xfail(strict=True, raises=(TypeError, AttributeError),
-                   reason="frozen loaders crash on a wrong type instead of a ReproError (see docs/robustness.md)")
-@pytest.mark.parametrize("case", sorted(FROZEN_LOADER_BUGS))
+@pytest.mark.parametrize("case", sorted(WRONG_ROBOT_AND_GAIT_VALUES))
 def test_wrong_types_in_robot_and_gait_files_are_repro_errors(case: str, data_copy) -> None:
-    data_copy(*FROZEN_LOADER_BUGS[case])
-    with pytest.raises(ReproError):
+    *edit, words = WRONG_ROBOT_AND_GAIT_VALUES[case]
+    data_copy(*edit)
+    with pytest.raises(ReproError) as caught:
         load_gait("biped_walk")
+    message = str(caught.value)
+    assert all(w in message for w in words) and "\n" not in message, message
+
+
+def test_a_robot_file_that_is_not_utf8_is_a_repro_error(data_copy) -> None:
+    path = data_copy("ROBOTS_DIR", "biped", 'name = "biped"', 'name = "biped"')
+    path.write_bytes(path.read_bytes() + b'\nx = "\xff"\n')
+    with pytest.raises(ReproError, match=r"biped.toml: cannot be read as a TOML file .* allowed: a UTF-8 text file"):
+        load_gait("biped_walk")
+
+
+def test_a_foot_the_urdf_lacks_is_named_with_the_links_it_has(data_copy) -> None:
+    from repro.sim import Simulation
+
+    data_copy("ROBOTS_DIR", "biped", 'feet = ["L_foot", "R_foot"]', 'feet = ["L_foot", "R_toe"]')
+    with pytest.raises(ReproError, match=r"biped.toml: keys 'urdf_joint'/'feet' name \['R_toe'\].*links: .*R_foot"):
+        Simulation(load_robot("biped"))
 
 
 @pytest.mark.parametrize(
@@ -648,15 +678,15 @@ def test_a_diverged_training_is_recorded_failed_and_shown_by_status_and_list(
 
 
 def test_an_absurd_learning_rate_fails_the_run_with_a_one_line_error(tmp_path: Path, repro) -> None:
-    """The real thing: lr 1e6 blows the policy's std to 0/inf within the first update. train.py
-    meets it as torch's ValueError, not TrainingDiverged (docs/robustness.md, open points)."""
+    """The real thing: lr 1e6 blows the losses to NaN within the first update; train.py stops the
+    run with TrainingDiverged naming the loss, recorded in meta.json."""
     spec, _ = _spec(tmp_path, "lr", 2 * BUFFER)
     spec.write_text(spec.read_text().replace("batch_size = 256", "batch_size = 256\nlearning_rate = 1e6"))
     (folder,) = (run_dir(c) for c in expand(load_spec(str(spec)), smoke=True))
     result = repro("run", str(spec), "--smoke", "--jobs", "1")
     assert result.returncode == 1 and "Traceback" not in result.stdout + result.stderr
     (line,) = [line for line in result.stdout.splitlines() if line.startswith("FAILED")]
-    assert "ValueError: Expected parameter" in line and len(line) < 1000
+    assert line.endswith("training diverged: loss = nan after the update"), line
     meta = read_json(folder / META_FILE)
-    assert meta["status"] == "failed" and meta["error"] in line and "\n" not in meta["error"]
+    assert meta["status"] == "failed" and meta["error"] in line and "TrainingDiverged" in meta["traceback"]
     assert f"last attempt failed: {meta['error']}" in repro("status").stdout

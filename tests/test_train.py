@@ -51,3 +51,35 @@ def test_final_policy_loads_predicts_and_is_small(tmp_path: Path, smoke_config) 
     widths = [layer.out_features for layer in model.policy.mlp_extractor.value_net if hasattr(layer, "out_features")]
     assert widths == [128, 128]
     env.close()
+
+
+def test_serial_vec_env_steps_exactly_as_dummy_vec_env(smoke_config) -> None:
+    """SerialVecEnv only drops DummyVecEnv's deepcopy of the infos: same observations, rewards,
+    dones, auto-resets and terminal observations, step for step, over falls and resets."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from repro.train import SerialVecEnv, make_env
+
+    config = dataclasses.replace(smoke_config, ppo={**smoke_config.ppo, "n_envs": 3})
+    ours = make_env(config)
+    theirs = DummyVecEnv([lambda env=env: env for env in make_env(config).envs])  # the same Monitor-wrapped envs
+    assert isinstance(ours, SerialVecEnv) and type(theirs) is DummyVecEnv
+    rng = np.random.default_rng(0)
+    np.testing.assert_array_equal(ours.reset(), theirs.reset())
+    ends = 0
+    for _ in range(60):
+        actions = rng.uniform(-1.0, 1.0, (3, 12))
+        (obs_a, rew_a, done_a, info_a), (obs_b, rew_b, done_b, info_b) = ours.step(actions), theirs.step(actions)
+        np.testing.assert_array_equal(obs_a, obs_b)
+        np.testing.assert_array_equal(rew_a, rew_b)
+        np.testing.assert_array_equal(done_a, done_b)
+        for a, b in zip(info_a, info_b):
+            assert a.keys() == b.keys() and a["TimeLimit.truncated"] == b["TimeLimit.truncated"]
+            if "terminal_observation" in a:
+                np.testing.assert_array_equal(a["terminal_observation"], b["terminal_observation"])
+                assert (a["episode"]["r"], a["episode"]["l"]) == (b["episode"]["r"], b["episode"]["l"])  # "t" is wall time
+        ends += int(done_a.sum())
+    assert ends >= 3, "the test must cross falls and auto-resets"
+    assert len({id(i) for i in info_a}) == 3, "each env hands on its own fresh info dict"
+    ours.close()
+    theirs.close()
