@@ -19,6 +19,7 @@ import zipfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+from datetime import datetime, timezone
 from functools import cache
 from importlib import metadata
 from pathlib import Path
@@ -367,6 +368,42 @@ def _roll_back_checkpoint(folder: Path, rows: list[dict[str, float | int]] | Non
 
 
 # --- locks ---------------------------------------------------------------------------------------
+
+def find_twin(folder: Path, key: str) -> Path | None:
+    """A finished run of another figure with this run's `key`: the same config, code, data and
+    libraries (only the figure label differs), e.g. Fig. 5's INL run and Fig. 7's k_b = 0.5 run.
+    Training is deterministic, so its result is this run's result."""
+    for other in sorted(paths.results_dir().glob(f"*/{folder.name}")):
+        if other == folder or run_state(other).state != "done":
+            continue
+        try:
+            key_there = read_json(other / CONFIG_FILE).get("key")
+        except (OSError, ValueError, AttributeError):
+            continue
+        if key_there == key:
+            return other
+    return None
+
+
+def copy_run(source: Path, folder: Path, figure: str) -> None:
+    """Copy a finished twin's files into `folder` (whose lock the caller holds) as `figure`'s run.
+
+    meta.json goes last: until it says complete the copy is not done, so a crash midway leaves a
+    checkpoint-less partial run, which the next launch trains afresh. The copy's config.json names
+    its own figure, and its meta.json says where it was copied from.
+    """
+    for path in sorted(source.rglob("*")):
+        relative = path.relative_to(source)
+        if not path.is_file() or relative.parts[0] in (CKPT_DIR, LOCK_FILE, META_FILE, CONFIG_FILE):
+            continue
+        (folder / relative).parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(folder / relative, path.read_bytes())
+    config = read_json(source / CONFIG_FILE)
+    atomic_write_json(folder / CONFIG_FILE, {**config, "config": {**config["config"], "figure": figure}})
+    meta = read_json(source / META_FILE)
+    atomic_write_json(folder / META_FILE, {**meta, "copied_from": source.relative_to(paths.results_dir()).as_posix(),
+                                           "copied_at": datetime.now(timezone.utc).isoformat(timespec="seconds")})
+
 
 class RunBusy(ReproError):
     """Another live process holds the run's lock."""

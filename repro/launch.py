@@ -25,9 +25,9 @@ from typing import Any, Protocol, TextIO
 
 from repro import paths
 from repro.cache import (
-    CKPT_DIR, CONFIG_FILE, CURVE_FILE, META_FILE, POLICY_FILE, PROGRESS_FILE, RunBusy, atomic_write_json,
-    holds_result, key_ingredients, library_versions, lock_holder, read_json, roll_back, run_dir, run_key, run_lock,
-    run_state,
+    CKPT_DIR, CONFIG_FILE, CURVE_FILE, LOCK_FILE, META_FILE, POLICY_FILE, PROGRESS_FILE, RunBusy, atomic_write_json,
+    copy_run, find_twin, holds_result, key_ingredients, library_versions, lock_holder, read_json, roll_back, run_dir,
+    run_key, run_lock, run_state,
 )
 from repro.errors import ReproError
 from repro.spec import RunConfig
@@ -277,6 +277,9 @@ def launch(
             display.finish(run, "cache hit", f"{state.steps:,} steps in {run.folder}")
         elif state.state == "corrupt" and not force and holds_result(run.folder):  # others: roll_back first
             display.finish(run, "failed", f"{state.describe()}; rerun with --force to retrain it")
+        elif state.state == "missing" and not force and (twin := _copy_twin(run)) is not None:
+            run.done_steps = run.config.steps
+            display.finish(run, "cache hit", f"copied from {twin} (same key: same config, code, data, libraries)")
         else:
             queue.append(run)
     pool = BACKENDS[backend](**(backend_options or {}))
@@ -311,6 +314,21 @@ def launch(
             signal.signal(signal.SIGINT, previous)
     pool.shutdown()
     return display.summary(resume_hint)
+
+
+def _copy_twin(run: _Run) -> Path | None:
+    """Take a finished identical run of another figure instead of training it again; None if none."""
+    twin = find_twin(run.folder, run_key(run.config))
+    if twin is None:
+        return None
+    try:
+        with run_lock(run.folder):
+            if {path.name for path in run.folder.iterdir()} - {LOCK_FILE}:  # another launch got here first
+                return None
+            copy_run(twin, run.folder, run.config.figure)
+    except RunBusy:
+        return None
+    return twin
 
 
 def _unique_runs(configs: list[RunConfig]) -> list[_Run]:

@@ -142,3 +142,24 @@ def test_an_adaptation_spec_trains_its_source_then_measures_ranges(tmp_path: Pat
     assert "adaptation  walk/INL_kb0.5_biped_walk_s0_smoke: ranges in" in result.stdout
     assert (folder.parent.parent / "fig12" / folder.name / "range.csv").is_file()
     assert "fig12" not in repro("status").stdout, "adaptation outputs are not run folders"
+
+
+def test_a_run_another_figure_already_trained_is_copied_not_retrained(tmp_path: Path, repro) -> None:
+    """Fig. 5's INL run and Fig. 7's k_b = 0.5 run share one key: the second figure copies the first's result."""
+    first, second = tmp_path / "first.toml", tmp_path / "second.toml"
+    for spec in (first, second):
+        spec.write_text(SPEC.format(steps=1024))
+    assert repro("run", str(first), "--smoke").returncode == 0
+    result = repro("run", str(second), "--smoke")
+    (source,) = (run_dir(c) for c in expand(load_spec(str(first)), smoke=True))
+    (copy,) = (run_dir(c) for c in expand(load_spec(str(second)), smoke=True))
+    assert result.returncode == 0 and "1 cache hit" in result.stdout, result.stdout
+    assert f"cache hit   second/INL_kb0.5_biped_stepping_s0_smoke: copied from {source}" in result.stdout
+    assert (copy / "curve.csv").read_text() == (source / "curve.csv").read_text()
+    assert (copy / "policy.zip").read_bytes() == (source / "policy.zip").read_bytes()
+    config, meta = (json.loads((copy / name).read_text()) for name in ("config.json", "meta.json"))
+    assert config["config"]["figure"] == "second" and config["key"] == json.loads((source / "config.json").read_text())["key"]
+    assert meta["status"] == "complete" and meta["copied_from"] == f"first/{source.name}"
+    assert not (copy / "ckpt").exists()
+    again = repro("run", str(second), "--smoke")
+    assert "copied" not in again.stdout and f"cache hit   second/INL_kb0.5_biped_stepping_s0_smoke: 1,024 steps in {copy}" in again.stdout
