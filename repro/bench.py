@@ -7,7 +7,8 @@
    which training does not see;
 3. training: PPO steps/s exactly as `repro run` trains (the fig5/fig6 INL config, paper settings),
    one run per core, summed; timed from each run's own curve (model set-up and imports excluded).
-The ratio 3/2 says how much of the simulator's speed training keeps. Results go to
+The ratio 3/2 says how much of the simulator's speed training keeps. Phases 2 and 3 alternate in
+rounds (3, or 1 with --quick), each training phase one PPO iteration per run. Results go to
 results/bench/bench-<UTC time>.csv with the commit and machine beside them.
 """
 
@@ -103,21 +104,28 @@ def _commit() -> str:
 
 
 def main(quick: bool = False) -> int:
+    """Env and training phases alternate in rounds (env, training, env, training, ...) so that a
+    machine's changing load hits both alike; the ratio is their totals', each round's is printed."""
     jobs = os.cpu_count() or 1
-    physics_s, env_s, iterations = (3.0, 10.0, 1) if quick else (10.0, 30.0, 3)
+    physics_s, env_s, rounds = (3.0, 10.0, 1) if quick else (10.0, 15.0, 3)
     rows = []
     for robot_name in ROBOT_FIGURES:
         physics = physics_rate(robot_name, physics_s)
-        env = _parallel(_env_worker, [(robot_name, env_s)] * jobs)
-        training = _parallel(_train_worker, [(robot_name, iterations, seed) for seed in range(jobs)])
+        env_rates, train_rates = [], []
+        for _ in range(rounds):
+            env_rates.append(_parallel(_env_worker, [(robot_name, env_s)] * jobs))
+            train_rates.append(_parallel(_train_worker, [(robot_name, 1, seed) for seed in range(jobs)]))
+        env, training = float(np.mean(env_rates)), float(np.mean(train_rates))
         rows.append({
-            "robot": robot_name, "processes": jobs, "physics_calls_per_s": round(physics),
+            "robot": robot_name, "processes": jobs, "rounds": rounds, "physics_calls_per_s": round(physics),
             "env_steps_per_s": round(env), "train_steps_per_s": round(training),
             "train_over_env": round(training / env, 3),
+            "round_ratios": " ".join(f"{t / e:.3f}" for t, e in zip(train_rates, env_rates)),
         })
         print(
             f"{robot_name:6s} physics {physics:8.0f} calls/s (1 proc) | env {env:6.0f} steps/s | "
-            f"training {training:6.0f} steps/s ({jobs} procs) | training/env {training / env:.2f}",
+            f"training {training:6.0f} steps/s ({jobs} procs) | training/env {training / env:.2f} "
+            f"(rounds: {rows[-1]['round_ratios']})",
             flush=True,
         )
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")

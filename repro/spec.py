@@ -41,7 +41,7 @@ _PPO_RANGES: dict[str, tuple[float | None, float | None]] = {
     "buffer_size": (2, None),
     "n_epochs": (1, None),
     "n_envs": (1, None),
-    "learning_rate": (1e-12, None),
+    "learning_rate": (1e-12, 1e3),  # far past any use (1e3 diverges in one update); ~3e37 overflows torch's float
     "clip_range": (1e-12, None),
     "max_grad_norm": (1e-12, None),
     "gamma": (0.0, 1.0),

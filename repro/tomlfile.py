@@ -46,11 +46,12 @@ def check_keys(where: str, table: dict[str, Any], required: set[str], optional: 
 
 def expect_number(where: str, key: str, value: Any, low: float | None = None, high: float | None = None) -> float:
     """A finite real number within [low, high]; bools are not numbers here, nor are nan and inf."""
+    lo = "-inf" if low is None else low
+    hi = "inf" if high is None else high
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ReproError(f"{where}: key '{key}' must be a finite number, got {value!r}")
+        within = f" in [{lo}, {hi}]" if low is not None or high is not None else ""
+        raise ReproError(f"{where}: key '{key}' must be a finite number{within}, got {value!r}")
     if (low is not None and value < low) or (high is not None and value > high):
-        lo = "-inf" if low is None else low
-        hi = "inf" if high is None else high
         raise ReproError(f"{where}: key '{key}' = {value!r} is outside the allowed range [{lo}, {hi}]")
     return float(value)
 

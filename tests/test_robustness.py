@@ -101,7 +101,7 @@ DATA_CASES = {
                          ["unknown key 'perod_s'", "did you mean 'period_s'", "allowed keys"]),
     "gait period zero": ("GAITS_DIR", "biped_walk", "period_s = 0.8", "period_s = 0", ["'period_s' = 0", "> 0"]),
     "gait period not a number": ("GAITS_DIR", "biped_walk", "period_s = 0.8", 'period_s = "slow"',
-                                 ["'period_s'", "'slow'", "a number"]),
+                                 ["'period_s'", "'slow'", "a finite number"]),
     "gait unknown reward": ("GAITS_DIR", "biped_walk", 'reward = "walk"', 'reward = "wakl"',
                             ["'reward'", "'wakl'", "did you mean 'walk'", "hop_pronk"]),
     "gait outside joint range": ("GAITS_DIR", "biped_walk", "delta_deg = 20.0", "delta_deg = 90.0",
@@ -109,7 +109,7 @@ DATA_CASES = {
     "robot unknown key": ("ROBOTS_DIR", "biped", "kp_nm_per_rad = 2000.0", "kp = 2000.0",
                           ["unknown key 'kp'", "allowed keys"]),
     "robot gain not a number": ("ROBOTS_DIR", "biped", "kp_nm_per_rad = 2000.0", 'kp_nm_per_rad = "stiff"',
-                                ["'kp_nm_per_rad'", "'stiff'", "a number"]),
+                                ["'kp_nm_per_rad'", "'stiff'", "a finite number"]),
     "robot range without zero": ("ROBOTS_DIR", "biped", "lower_deg = -30.0,  upper_deg = 30.0",
                                  "lower_deg = 5.0,  upper_deg = 30.0", ["joints[0]", "[5.0, 30.0]", "zero"]),
     "robot physics step": ("ROBOTS_DIR", "biped", "physics_dt_s = 0.001", "physics_dt_s = 0.003",
@@ -148,7 +148,7 @@ WRONG_ROBOT_AND_GAIT_VALUES = {  # case: (folder, file, old text, new text, word
     "robot feet a string": ("ROBOTS_DIR", "biped", 'feet = ["L_foot", "R_foot"]', 'feet = "L_foot"',
                             ["biped.toml", "key 'feet' must be a non-empty list of distinct names, got 'L_foot'"]),
     "robot number nan": ("ROBOTS_DIR", "biped", "kp_nm_per_rad = 2000.0", "kp_nm_per_rad = nan",
-                         ["biped.toml", "key 'kp_nm_per_rad' must be a finite number, got nan"]),
+                         ["biped.toml", "key 'kp_nm_per_rad' must be a finite number in [0.0, inf], got nan"]),
     "robot joint not a table": ("ROBOTS_DIR", "biped", '  { name = "L_hip_yaw", ', '  3, { name = "L_hip_yaw", ',
                                 ["biped.toml: joints[0]: must be a table (key = value lines), got 3"]),
     "gait robot not a string": ("GAITS_DIR", "biped_walk", 'robot = "biped"', 'robot = ["biped"]',
@@ -678,10 +678,10 @@ def test_a_diverged_training_is_recorded_failed_and_shown_by_status_and_list(
 
 
 def test_an_absurd_learning_rate_fails_the_run_with_a_one_line_error(tmp_path: Path, repro) -> None:
-    """The real thing: lr 1e6 blows the losses to NaN within the first update; train.py stops the
+    """The real thing: lr 1e3 (the largest allowed) blows the losses to NaN in the first update; train.py stops the
     run with TrainingDiverged naming the loss, recorded in meta.json."""
     spec, _ = _spec(tmp_path, "lr", 2 * BUFFER)
-    spec.write_text(spec.read_text().replace("batch_size = 256", "batch_size = 256\nlearning_rate = 1e6"))
+    spec.write_text(spec.read_text().replace("batch_size = 256", "batch_size = 256\nlearning_rate = 1e3"))
     (folder,) = (run_dir(c) for c in expand(load_spec(str(spec)), smoke=True))
     result = repro("run", str(spec), "--smoke", "--jobs", "1")
     assert result.returncode == 1 and "Traceback" not in result.stdout + result.stderr

@@ -68,7 +68,7 @@ BAD = {
     "empty methods": (('["IML", "INL"]', "[]"), ["'methods'", "[]", "a non-empty list of IML, IML-RO"]),
     "empty k_b": (("[0.1, 0.5]", "[]"), ["'k_b'", "[]", "a non-empty list of numbers in [0.0, 2.0]"]),
     "k_b negative": (("[0.1, 0.5]", "[-0.1, 0.5]"), ["'k_b'", "-0.1", "[0.0, 2.0]"]),
-    "k_b not a number": (("[0.1, 0.5]", '[0.1, "half"]'), ["'k_b'", "'half'", "a number"]),
+    "k_b not a number": (("[0.1, 0.5]", '[0.1, "half"]'), ["'k_b'", "'half'", "a finite number in [0.0, 2.0]"]),
     "k_b nan": (("[0.1, 0.5]", "[0.1, nan]"), ["'k_b'", "nan", "a finite number in [0.0, 2.0]"]),
     "steps wrong type": (("steps = 40960", 'steps = "lots"'), ["'steps'", "'lots'", "a whole number >= 1"]),
     "steps negative": (("steps = 40960", "steps = -5"), ["'steps'", "-5", "a whole number >= 1"]),
@@ -81,11 +81,13 @@ BAD = {
     "ppo not a table": (("[ppo]\nlearning_rate = 1e-4\n", "ppo = 1e-4\n"), ["'ppo'", "0.0001", "a table of PPO settings"]),
     "plot not a table": (('[ppo]\nlearning_rate = 1e-4\n\n[plot]\ncurve_by = "method"\n', 'plot = "method"\n'),
                          ["'plot'", "'method'", "a table"]),
-    "ppo bool for number": (("learning_rate = 1e-4", "learning_rate = true"), ["'learning_rate'", "True", "a number"]),
+    "ppo bool for number": (("learning_rate = 1e-4", "learning_rate = true"), ["'learning_rate'", "True", "a finite number in [1e-12, 1000.0]"]),
     "ppo infinite": (("learning_rate = 1e-4", "learning_rate = inf"), ["'learning_rate'", "inf", "a finite number"]),
     "ppo number beyond float": (("learning_rate = 1e-4", "ent_coef = 1" + "0" * 400), ["'ent_coef'", "a finite number"]),
     "ppo layer widths": (("learning_rate = 1e-4", "actor_hidden = [512, 0]"), ["'actor_hidden'", "[512, 0]", "layer widths"]),
     "ppo float for int": (("learning_rate = 1e-4", "n_epochs = 2.5"), ["'n_epochs'", "2.5", "a whole number"]),
+    "ppo learning rate overflowing torch": (("learning_rate = 1e-4", "learning_rate = 1e38"),
+                                            ["'learning_rate'", "1e+38", "[1e-12, 1000.0]"]),
 }
 
 
