@@ -8,7 +8,9 @@
 3. training: PPO steps/s exactly as `repro run` trains (the fig5/fig6 INL config, paper settings),
    one run per core, summed; timed from each run's own curve (model set-up and imports excluded).
 The ratio 3/2 says how much of the simulator's speed training keeps. Phases 2 and 3 alternate in
-rounds (3, or 1 with --quick), each training phase one PPO iteration per run. Results go to
+rounds (3, or 1 with --quick), each training phase one PPO iteration per run. Within training, the
+time in env.step and in PPO's update is clocked too (the training processes only), so the CSV also
+says where training time goes, a split that machine load cannot skew the way it skews two phases. Results go to
 results/bench/bench-<UTC time>.csv with the commit and machine beside them.
 """
 
@@ -18,10 +20,12 @@ import platform
 import subprocess
 import tempfile
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from datetime import datetime, timezone
 from multiprocessing import get_context
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -75,24 +79,49 @@ def _env_worker(robot_name: str, seconds: float) -> tuple[int, float]:
     return steps, time.perf_counter() - start
 
 
-def _train_worker(robot_name: str, iterations: int, seed: int) -> tuple[int, float]:
+def _time_calls(owner: type, method: str, totals: dict[str, float]) -> None:
+    """Instrument owner.method (in this bench process only) to add its wall time to totals[method]."""
+    original = getattr(owner, method)
+
+    def timed(self: Any, *args: Any, **kwargs: Any) -> Any:
+        start = time.perf_counter()
+        try:
+            return original(self, *args, **kwargs)
+        finally:
+            totals[method] += time.perf_counter() - start
+
+    setattr(owner, method, timed)
+
+
+def _train_worker(robot_name: str, iterations: int, seed: int) -> tuple[int, float, float, float]:
+    """Steps, wall seconds, and the seconds spent in env.step and in PPO's update within them."""
     _single_thread()
+    from stable_baselines3 import PPO
+
+    from repro.env import InstructionEnv
     from repro.spec import expand, load_spec
     from repro.train import train
 
+    totals = {"step": 0.0, "train": 0.0}
+    _time_calls(InstructionEnv, "step", totals)
+    _time_calls(PPO, "train", totals)
     config = next(c for c in expand(load_spec(ROBOT_FIGURES[robot_name])) if c.method == "INL")
     config = dataclasses.replace(config, seed=seed, steps=iterations * int(config.ppo["buffer_size"]))
     with tempfile.TemporaryDirectory() as tmp:
         train(config, Path(tmp))
         last = read_curve(Path(tmp) / "curve.csv")[-1]
-    return int(last["timesteps"]), float(last["wall_s"])
+    return int(last["timesteps"]), float(last["wall_s"]), totals["step"], totals["train"]
 
 
-def _parallel(fn, arg_lists: list[tuple]) -> float:
-    """Aggregate steps/s of one process per argument tuple, running side by side."""
+def _parallel(fn: Callable[..., tuple], arg_lists: list[tuple]) -> list[tuple]:
+    """One process per argument tuple, running side by side; their results in order."""
     with ProcessPoolExecutor(len(arg_lists), mp_context=get_context("spawn")) as pool:
-        results = list(pool.map(fn, *zip(*arg_lists)))
-    return sum(steps / wall for steps, wall in results)
+        return list(pool.map(fn, *zip(*arg_lists)))
+
+
+def _rate(results: list[tuple]) -> float:
+    """Aggregate steps/s of processes that ran side by side: each one's (steps, wall, ...) summed."""
+    return sum(r[0] / r[1] for r in results)
 
 
 def _commit() -> str:
@@ -111,21 +140,27 @@ def main(quick: bool = False) -> int:
     rows = []
     for robot_name in ROBOT_FIGURES:
         physics = physics_rate(robot_name, physics_s)
-        env_rates, train_rates = [], []
+        env_rates, train_rates, trainings = [], [], []
         for _ in range(rounds):
-            env_rates.append(_parallel(_env_worker, [(robot_name, env_s)] * jobs))
-            train_rates.append(_parallel(_train_worker, [(robot_name, 1, seed) for seed in range(jobs)]))
+            env_rates.append(_rate(_parallel(_env_worker, [(robot_name, env_s)] * jobs)))
+            trainings += (runs := _parallel(_train_worker, [(robot_name, 1, seed) for seed in range(jobs)]))
+            train_rates.append(_rate(runs))
         env, training = float(np.mean(env_rates)), float(np.mean(train_rates))
+        wall, in_env, in_update = (sum(r[i] for r in trainings) for i in (1, 2, 3))
         rows.append({
             "robot": robot_name, "processes": jobs, "rounds": rounds, "physics_calls_per_s": round(physics),
             "env_steps_per_s": round(env), "train_steps_per_s": round(training),
             "train_over_env": round(training / env, 3),
             "round_ratios": " ".join(f"{t / e:.3f}" for t, e in zip(train_rates, env_rates)),
+            "train_share_env": round(in_env / wall, 3), "train_share_update": round(in_update / wall, 3),
+            "train_share_other": round(1.0 - (in_env + in_update) / wall, 3),
         })
+        row = rows[-1]
         print(
             f"{robot_name:6s} physics {physics:8.0f} calls/s (1 proc) | env {env:6.0f} steps/s | "
             f"training {training:6.0f} steps/s ({jobs} procs) | training/env {training / env:.2f} "
-            f"(rounds: {rows[-1]['round_ratios']})",
+            f"(rounds: {row['round_ratios']}) | training time: env.step {row['train_share_env']:.0%}, "
+            f"update {row['train_share_update']:.0%}, rest of rollout {row['train_share_other']:.0%}",
             flush=True,
         )
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")

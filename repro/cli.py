@@ -93,10 +93,15 @@ def _failure(state: RunState, indent: str) -> str:
     return f"\n{indent}last attempt failed: {state.error}" if state.meta_status == "failed" and state.error else ""
 
 
+def _is_stale(folder: Path, state: RunState) -> bool:
+    """A run of other code, data or library versions than this checkout's (its key is not the folder's)."""
+    return state.config is not None and not folder.name.endswith(run_key(state.config)[:12])
+
+
 def _labels(folder: Path, state: RunState) -> str:
     """[smoke] for CI-sized runs, [stale] for runs of other code, libraries or settings."""
     labels = ["smoke"] if state.smoke else []
-    if state.config is not None and not folder.name.endswith(run_key(state.config)[:12]):
+    if _is_stale(folder, state):
         labels.append("stale: other code or library versions")
     return "".join(f"  [{label}]" for label in labels)
 
@@ -149,7 +154,8 @@ def _cmd_clean(args: argparse.Namespace) -> int:
     removed = 0
     for folder in run_folders(figure):
         state = run_state(folder)
-        if (args.smoke and not state.smoke) or (args.partial and state.state == "done"):
+        if ((args.smoke and not state.smoke) or (args.partial and state.state == "done")
+                or (args.stale and not _is_stale(folder, state))):
             continue
         try:
             remove_run(folder)
@@ -229,6 +235,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("figure", metavar="FIG", help="figure name or path of a spec file")
     p.add_argument("--partial", action="store_true", help="only runs that are not done")
     p.add_argument("--smoke", action="store_true", help="only smoke runs")
+    p.add_argument("--stale", action="store_true",
+                   help="only runs of other code, data or library versions (git history keeps committed ones)")
     p.set_defaults(handler=_cmd_clean)
 
     p = commands.add_parser("plot", help="draw a figure from cached runs")

@@ -267,6 +267,7 @@ def launch(
     runs = _unique_runs(configs)
     display = _Display(out, runs)
     queue: list[_Run] = []
+    twins: dict[str, list[_Run]] = {}  # key of a queued run -> runs of other figures waiting to copy it
     for run in runs:
         state = run_state(run.folder)
         run.done_steps, run.resumes_at = state.steps, state.resumes_at
@@ -277,10 +278,12 @@ def launch(
             display.finish(run, "cache hit", f"{state.steps:,} steps in {run.folder}")
         elif state.state == "corrupt" and not force and holds_result(run.folder):  # others: roll_back first
             display.finish(run, "failed", f"{state.describe()}; rerun with --force to retrain it")
-        elif state.state == "missing" and not force and (twin := _copy_twin(run)) is not None:
-            run.done_steps = run.config.steps
-            display.finish(run, "cache hit", f"copied from {twin} (same key: same config, code, data, libraries)")
+        elif state.state == "missing" and not force and _take_twin(run, display):
+            pass  # copied from the figure that holds it
+        elif state.state == "missing" and not force and (key := run_key(run.config)) in twins:
+            twins[key].append(run)  # trained once, under another figure, then copied
         else:
+            twins.setdefault(run_key(run.config), [])
             queue.append(run)
     pool = BACKENDS[backend](**(backend_options or {}))
     base = meta_base()
@@ -297,7 +300,9 @@ def launch(
                 display.event(run, "start", f"{run.config.steps:,} steps{resume}")
             finished, _ = wait(active, timeout=REFRESH_S, return_when=FIRST_COMPLETED)
             for future in finished:
-                _collect(future, active.pop(future), pool, display)
+                run = active.pop(future)
+                _collect(future, run, pool, display)
+                queue += [twin for twin in twins.pop(run_key(run.config), []) if not _take_twin(twin, display)]
             display.refresh(list(active.values()))
     except KeyboardInterrupt:
         previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # wait for the runs' last writes undisturbed
@@ -307,7 +312,7 @@ def launch(
                 os.kill(child.pid, signal.SIGINT)
             for future in list(active):
                 _collect(future, active.pop(future), pool, display)
-            for run in queue:
+            for run in queue + [twin for waiting in twins.values() for twin in waiting]:
                 display.finish(run, "interrupted", "not started")
         finally:
             pool.shutdown()
@@ -316,19 +321,22 @@ def launch(
     return display.summary(resume_hint)
 
 
-def _copy_twin(run: _Run) -> Path | None:
-    """Take a finished identical run of another figure instead of training it again; None if none."""
+def _take_twin(run: _Run, display: "_Display") -> bool:
+    """Copy a finished identical run of another figure instead of training this one again.
+    False if there is none (or it failed), or another launch is already filling this folder."""
     twin = find_twin(run.folder, run_key(run.config))
     if twin is None:
-        return None
+        return False
     try:
         with run_lock(run.folder):
             if {path.name for path in run.folder.iterdir()} - {LOCK_FILE}:  # another launch got here first
-                return None
+                return False
             copy_run(twin, run.folder, run.config.figure)
     except RunBusy:
-        return None
-    return twin
+        return False
+    run.done_steps = run.config.steps
+    display.finish(run, "cache hit", f"copied from {twin} (same key: same config, code, data, libraries)")
+    return True
 
 
 def _unique_runs(configs: list[RunConfig]) -> list[_Run]:

@@ -163,3 +163,23 @@ def test_a_run_another_figure_already_trained_is_copied_not_retrained(tmp_path: 
     assert not (copy / "ckpt").exists()
     again = repro("run", str(second), "--smoke")
     assert "copied" not in again.stdout and f"cache hit   second/INL_kb0.5_biped_stepping_s0_smoke: 1,024 steps in {copy}" in again.stdout
+
+
+def test_one_launch_trains_a_run_two_figures_share_once(tmp_path: Path, repro) -> None:
+    """Both figures in one command: the shared run trains under the first and is copied to the second."""
+    first, second = tmp_path / "first.toml", tmp_path / "second.toml"
+    for spec in (first, second):
+        spec.write_text(SPEC.format(steps=1024))
+    result = repro("run", str(first), str(second), "--smoke")
+    assert result.returncode == 0 and "2 runs: 1 cache hit, 1 trained" in result.stdout, result.stdout
+    assert result.stdout.count("start ") == 1 and "second/INL_kb0.5_biped_stepping_s0_smoke: copied from" in result.stdout
+    status = repro("status").stdout
+    assert status.count("done  [smoke]") == 2 and "stale" not in status
+    assert repro("clean", str(second), "--stale").stdout.endswith("second: removed 0 run folder(s)\n")
+    (old,) = (run_dir(c) for c in expand(load_spec(str(first)), smoke=True))
+    config = json.loads((old / "config.json").read_text())
+    config["config"]["ppo"]["gamma"] = 0.9  # as if trained with settings (or code) of another checkout
+    (old / "config.json").write_text(json.dumps(config))
+    assert "[stale: other code or library versions]" in repro("status").stdout
+    cleaned = repro("clean", str(first), "--stale")
+    assert cleaned.stdout.endswith(f"removed {old}\nfirst: removed 1 run folder(s)\n") and not old.exists()
