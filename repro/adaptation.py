@@ -117,6 +117,16 @@ def output_dir(source: Path) -> Path:
     return paths.results_dir() / "fig12" / source.name
 
 
+def range_folders(orphans_only: bool = False) -> list[Path]:
+    """The cached range folders; with `orphans_only`, those whose source run folder is gone (cleaned,
+    or replaced by a run of newer code): outputs of nothing, which `repro clean --stale` removes."""
+    root = paths.results_dir()
+    folders = sorted(p for p in (root / "fig12").glob("*") if p.is_dir() and not p.name.startswith("."))
+    if not orphans_only:
+        return folders
+    return [out for out in folders if not any(src.parent.name != "fig12" for src in root.glob(f"*/{out.name}"))]
+
+
 def evaluate_run(config: RunConfig) -> Path | None:
     """Measure (or reuse) both ranges of one finished source run; None if it is not finished."""
     source = run_dir(config)

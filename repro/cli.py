@@ -7,6 +7,7 @@ A ReproError (bad spec, bad flag, unknown figure) prints its message and exits 2
 import argparse
 import importlib
 import os
+import shutil
 import sys
 from collections.abc import Iterable
 from pathlib import Path
@@ -164,7 +165,17 @@ def _cmd_clean(args: argparse.Namespace) -> int:
             continue
         removed += 1
         print(f"removed {folder}")
-    print(f"{figure}: removed {removed} run folder(s)")
+    adaptation = load_spec(args.figure).kind == "adaptation"
+    if adaptation:  # its outputs are range folders, not runs
+        for folder in _lazy("repro.adaptation").range_folders(orphans_only=args.stale):
+            if (args.smoke and "_smoke-" not in folder.name) or args.partial:
+                continue
+            trash = folder.with_name(f".trash-{folder.name}-{os.getpid()}")
+            os.replace(folder, trash)  # renamed away first: a crash midway leaves no half folder
+            shutil.rmtree(trash)
+            removed += 1
+            print(f"removed {folder}")
+    print(f"{figure}: removed {removed} {'range' if adaptation else 'run'} folder(s)")
     return 0
 
 

@@ -183,3 +183,16 @@ def test_one_launch_trains_a_run_two_figures_share_once(tmp_path: Path, repro) -
     assert "[stale: other code or library versions]" in repro("status").stdout
     cleaned = repro("clean", str(first), "--stale")
     assert cleaned.stdout.endswith(f"removed {old}\nfirst: removed 1 run folder(s)\n") and not old.exists()
+
+
+def test_clean_stale_fig12_removes_only_ranges_whose_source_run_is_gone(tmp_path: Path, repro) -> None:
+    results = tmp_path / "results"
+    kept, orphan = "INL_kb0.5_biped_walk_s0_smoke-000000000001", "INL_kb0.5_biped_walk_s0_smoke-000000000000"
+    (results / "fig8" / kept).mkdir(parents=True)
+    for name in (kept, orphan):
+        (results / "fig12" / name).mkdir(parents=True)
+        (results / "fig12" / name / "range.csv").write_text("knob,low,high\n")
+    result = repro("clean", "fig12", "--stale", results=results)
+    assert result.returncode == 0 and result.stdout.endswith(f"removed {results / 'fig12' / orphan}\nfig12: removed 1 range folder(s)\n")
+    assert (results / "fig12" / kept / "range.csv").exists() and not (results / "fig12" / orphan).exists()
+    assert repro("clean", "fig12", results=results).stdout.endswith("fig12: removed 1 range folder(s)\n")
