@@ -16,24 +16,10 @@ from repro.cache import read_curve, run_dir
 from repro.paths import ROOT
 from repro.spec import expand, load_spec
 
+from test_cli import SPEC  # one INL k_b = 0.5 biped stepping run, smoke-sized
+
 pytest.importorskip("ray", reason="Ray is not installed (pip install -e '.[ray]'); the Ray backend is untested")
 
-SPEC = """\
-title = "biped stepping runs"
-kind = "curves"
-robot = "biped"
-gaits = ["biped_stepping"]
-methods = ["INL"]
-k_b = {k_b}
-steps = 1_000_000
-
-[smoke]
-steps = {steps}
-
-[smoke.ppo]
-buffer_size = 1024
-batch_size = 256
-"""
 TIME_COLUMNS = ("wall_s", "steps_per_s")
 
 
@@ -49,7 +35,7 @@ def _weights(folder: Path) -> dict:
 
 def test_ray_backend_fills_the_same_cache_as_the_local_one(tmp_path: Path, repro) -> None:
     spec = tmp_path / "two.toml"
-    spec.write_text(SPEC.format(k_b=[0.5, 1.0], steps=2048))
+    spec.write_text(SPEC.format(steps=2048).replace("k_b = [0.5]", "k_b = [0.5, 1.0]"))
     args = ("run", str(spec), "--smoke", "--jobs", "2")
     by_ray = repro(*args, "--backend", "ray", results=tmp_path / "ray" / "results")
     assert by_ray.returncode == 0, by_ray.stdout + by_ray.stderr
@@ -76,7 +62,7 @@ def test_ray_backend_fills_the_same_cache_as_the_local_one(tmp_path: Path, repro
 
 def test_a_run_whose_worker_dies_keeps_its_checkpoint_others_finish_and_rerun_resumes(tmp_path: Path, repro) -> None:
     spec = tmp_path / "kill.toml"
-    spec.write_text(SPEC.format(k_b=[0.5], steps=6144))
+    spec.write_text(SPEC.format(steps=6144))
     victim, other = (run_dir(c) for c in expand(load_spec(str(spec)), smoke=True, seeds=2))
     command = [sys.executable, "-m", "repro.cli", "run", str(spec), "--smoke", "--seeds", "2", "--backend", "ray"]
     runner = subprocess.Popen(command, cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)), stdout=subprocess.PIPE,
