@@ -41,13 +41,16 @@ def test_every_smoke_run_trains_once_with_a_clean_curve(smoke_all: dict) -> None
     assert run.returncode == 0, run.stdout + run.stderr
     configs = _configs()
     assert len(configs) == 23
-    assert "\n23 runs: 23 trained (" in run.stdout
+    # Fig. 7's k_b = 0.5 run is Fig. 5's INL run (one key): trained once, then copied
+    assert "\n23 runs: 1 cache hit, 22 trained (" in run.stdout
+    assert "cache hit   fig7/INL_kb0.5_biped_stepping_s0_smoke: copied from " in run.stdout
     for config in configs:
         folder = smoke_all["results"] / config.figure / run_dir(config).name
         assert run_state(folder).state == "done", folder
         assert [int(r["timesteps"]) for r in read_curve(folder / "curve.csv")] == [1024, 2048]
         meta = json.loads((folder / "meta.json").read_text())
         assert meta["status"] == "complete" and meta["command"][1:] == RUN and meta["previous_attempts"] == []
+        assert meta.get("copied_from") == (f"fig5/{folder.name}" if config.figure == "fig7" and config.k_b == 0.5 else None)
         stored = json.loads((folder / "config.json").read_text())
         assert folder.name == f"{stored['config']['name']}-{stored['key'][:12]}" and stored["config"]["smoke"]
 
