@@ -33,6 +33,7 @@ steps = {steps}
 [smoke.ppo]
 buffer_size = 1024
 batch_size = 256
+n_envs = 1  # as in the experiments' smoke blocks: every rollout ends an episode, no NaN curve rows
 """
 
 

@@ -338,6 +338,11 @@ def _checkpoint_event(folder: Path, phase: str) -> bool:
     return any(name.startswith("model_") and int(name[6:-4]) > pointed for name in names if name.endswith(".zip"))
 
 
+def _nan_safe(rows: list[dict]) -> list[dict]:
+    """Curve rows with NaN (an iteration in which no episode ended) as None, so that == compares them."""
+    return [{k: None if isinstance(v, float) and math.isnan(v) else v for k, v in row.items()} for row in rows]
+
+
 def test_kill_9_at_random_moments_never_loses_or_corrupts_a_run(tmp_path: Path, repro) -> None:
     """Ten kill -9s of `repro run` (the launcher and its worker), each in a different phase of a
     run that checkpoints every update; after each, everything parses, no checkpointed step is lost,
@@ -381,7 +386,7 @@ def test_kill_9_at_random_moments_never_loses_or_corrupts_a_run(tmp_path: Path, 
         assert state.state in ("partial", "missing"), f"after a kill during {phase}: {state.describe()}"
         assert state.resumes_at >= before.resumes_at, f"a kill during {phase} lost checkpointed steps"
         rows = read_curve(folder / CURVE_FILE) if (folder / CURVE_FILE).exists() else []
-        assert rows[: len(kept_rows)] == kept_rows, f"a kill during {phase} changed checkpointed curve rows"
+        assert _nan_safe(rows[: len(kept_rows)]) == _nan_safe(kept_rows), f"a kill during {phase} changed checkpointed curve rows"
         kept_rows = [row for row in rows if row["timesteps"] <= state.resumes_at]
         before = state
 
@@ -394,7 +399,7 @@ def test_kill_9_at_random_moments_never_loses_or_corrupts_a_run(tmp_path: Path, 
         assert f"(resuming at {before.resumes_at:,} steps)" in final.stdout
     assert run_state(folder).state == "done"
     assert _steps(folder) == list(range(BUFFER, total + 1, BUFFER)), "no duplicate or missing rows"
-    assert read_curve(folder / CURVE_FILE)[: len(kept_rows)] == kept_rows
+    assert _nan_safe(read_curve(folder / CURVE_FILE)[: len(kept_rows)]) == _nan_safe(kept_rows)
     assert not list(folder.rglob("*.tmp")), "temp files of cut-off writes are cleaned up"
     meta = read_json(folder / META_FILE)
     assert meta["status"] == "complete" and meta["resumed_from_steps"] == before.resumes_at
