@@ -134,8 +134,9 @@ def run_key(config: RunConfig) -> str:
     return hashlib.sha256(canonical.encode()).hexdigest()
 
 
-def run_dir(config: RunConfig) -> Path:
-    return paths.results_dir() / config.figure / f"{config.name}-{run_key(config)[:12]}"
+def run_dir(config: RunConfig, key: str | None = None) -> Path:
+    """The run's folder; pass its `key` if already computed (the key reads the run's data files)."""
+    return paths.results_dir() / config.figure / f"{config.name}-{(key or run_key(config))[:12]}"
 
 
 # --- reading run files ---------------------------------------------------------------------------

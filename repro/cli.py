@@ -7,7 +7,6 @@ A ReproError (bad spec, bad flag, unknown figure) prints its message and exits 2
 import argparse
 import importlib
 import os
-import shutil
 import sys
 from collections.abc import Iterable
 from pathlib import Path
@@ -170,9 +169,7 @@ def _cmd_clean(args: argparse.Namespace) -> int:
         for folder in _lazy("repro.adaptation").range_folders(orphans_only=args.stale):
             if (args.smoke and "_smoke-" not in folder.name) or args.partial:
                 continue
-            trash = folder.with_name(f".trash-{folder.name}-{os.getpid()}")
-            os.replace(folder, trash)  # renamed away first: a crash midway leaves no half folder
-            shutil.rmtree(trash)
+            remove_run(folder)  # renamed away first, as a run folder: a crash midway leaves no half folder
             removed += 1
             print(f"removed {folder}")
     print(f"{figure}: removed {removed} {'range' if adaptation else 'run'} folder(s)")

@@ -246,6 +246,7 @@ def _cpu_model() -> str:
 @dataclass
 class _Run:
     config: RunConfig
+    key: str
     folder: Path
     done_steps: int = 0
     resumes_at: int = 0
@@ -280,10 +281,10 @@ def launch(
             display.finish(run, "failed", f"{state.describe()}; rerun with --force to retrain it")
         elif state.state == "missing" and not force and _take_twin(run, display):
             pass  # copied from the figure that holds it
-        elif state.state == "missing" and not force and (key := run_key(run.config)) in twins:
-            twins[key].append(run)  # trained once, under another figure, then copied
+        elif state.state == "missing" and not force and run.key in twins:
+            twins[run.key].append(run)  # trained once, under another figure, then copied
         else:
-            twins.setdefault(run_key(run.config), [])
+            twins.setdefault(run.key, [])
             queue.append(run)
     pool = BACKENDS[backend](**(backend_options or {}))
     base = meta_base()
@@ -302,7 +303,7 @@ def launch(
             for future in finished:
                 run = active.pop(future)
                 _collect(future, run, pool, display)
-                queue += [twin for twin in twins.pop(run_key(run.config), []) if not _take_twin(twin, display)]
+                queue += [twin for twin in twins.pop(run.key, []) if not _take_twin(twin, display)]
             display.refresh(list(active.values()))
     except KeyboardInterrupt:
         previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # wait for the runs' last writes undisturbed
@@ -324,7 +325,7 @@ def launch(
 def _take_twin(run: _Run, display: "_Display") -> bool:
     """Copy a finished identical run of another figure instead of training this one again.
     False if there is none (or it failed), or another launch is already filling this folder."""
-    twin = find_twin(run.folder, run_key(run.config))
+    twin = find_twin(run.folder, run.key)
     if twin is None:
         return False
     try:
@@ -343,8 +344,9 @@ def _unique_runs(configs: list[RunConfig]) -> list[_Run]:
     """One _Run per run folder (a derived figure and its source may both ask for the same run)."""
     seen: dict[Path, _Run] = {}
     for config in configs:
-        folder = run_dir(config)
-        seen.setdefault(folder, _Run(config, folder))
+        key = run_key(config)
+        folder = run_dir(config, key)
+        seen.setdefault(folder, _Run(config, key, folder))
     return list(seen.values())
 
 
