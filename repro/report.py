@@ -458,8 +458,8 @@ def _markdown(results: list[tuple[Claim, Result]], figures: list[FigureStats]) -
         "",
         "## Definitions",
         "",
-        f"- Reward per episode: a run's curve.csv, one row per PPO iteration; rows in which no episode ended (NaN) "
-        "are dropped. Only complete runs (meta.json status complete, policy.zip, readable curve) are used; "
+        "- Reward per episode: a run's curve.csv, one row per PPO iteration; rows in which no episode ended (NaN) "
+        "are dropped. Only complete runs (meta.json status complete, readable curve) are used; "
         "corrupt, partial and missing runs are listed, never used.",
         "- Smoothed curve: trailing moving average over the figure's `[plot] smoothing` logged iterations.",
         f"- Final reward: mean of the unsmoothed rows in the last {stats.FINAL_FRACTION:.0%} of a run's steps, per seed.",
