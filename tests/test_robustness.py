@@ -322,6 +322,14 @@ KILL_PHASES = ["start-up", "training", "training", "training", "training", "trai
                "model written, pointer not yet"]
 
 
+def _pointed_steps(folder: Path) -> int:
+    """The steps of the checkpoint ckpt/state.json points to (0 while there is none)."""
+    try:
+        return int(read_json(folder / CKPT_DIR / CKPT_STATE)["timesteps"])
+    except (OSError, ValueError, KeyError):
+        return 0
+
+
 def _checkpoint_event(folder: Path, phase: str) -> bool:
     """Whether `phase` is happening now: a checkpoint's model temp file exists, or a new model file
     exists that ckpt/state.json does not point to yet."""
@@ -331,10 +339,7 @@ def _checkpoint_event(folder: Path, phase: str) -> bool:
         return False
     if phase == "model file being written":
         return any(name.startswith(".model_") and name.endswith(".tmp") for name in names)
-    try:
-        pointed = int(read_json(folder / CKPT_DIR / CKPT_STATE)["timesteps"])
-    except (OSError, ValueError, KeyError):
-        pointed = 0
+    pointed = _pointed_steps(folder)
     return any(name.startswith("model_") and int(name[6:-4]) > pointed for name in names if name.endswith(".zip"))
 
 
@@ -347,7 +352,7 @@ def test_kill_9_at_random_moments_never_loses_or_corrupts_a_run(tmp_path: Path, 
     """Ten kill -9s of `repro run` (the launcher and its worker), each in a different phase of a
     run that checkpoints every update; after each, everything parses, no checkpointed step is lost,
     and the next run resumes; the finished curve has every row exactly once."""
-    total = 12 * BUFFER
+    total = 16 * BUFFER  # the 5 training kills each pass >= 1 checkpoint (at most ~2 on a fast machine)
     spec, (folder,) = _spec(tmp_path, "kills", total)
     rng = random.Random(20241214)
     phases = rng.sample(KILL_PHASES, len(KILL_PHASES))
@@ -369,7 +374,10 @@ def test_kill_9_at_random_moments_never_loses_or_corrupts_a_run(tmp_path: Path, 
             _wait(worker_started, f"a worker ({phase})")
             workers.add(read_json(folder / META_FILE)["pid"])
             if phase == "training":
-                time.sleep(rng.uniform(0.0, 4.0))
+                # Past the next checkpoint first: on a slow machine a bare sleep can land every kill
+                # before the first checkpoint, and then no kill tests a resume.
+                _wait(lambda: _pointed_steps(folder) > before.resumes_at or runner.poll() is not None, phase)
+                time.sleep(rng.uniform(0.0, 1.5))
             else:
                 _wait(lambda: _checkpoint_event(folder, phase) or runner.poll() is not None, phase, poll=0.002)
         assert runner.poll() is None, f"the run ended before the kill ({phase})"
@@ -390,13 +398,12 @@ def test_kill_9_at_random_moments_never_loses_or_corrupts_a_run(tmp_path: Path, 
         kept_rows = [row for row in rows if row["timesteps"] <= state.resumes_at]
         before = state
 
-    assert before.resumes_at < total, "every kill must land before the run's end"
+    assert 0 < before.resumes_at < total, "the kills landed after a checkpoint and before the run's end"
     assert set(caught_in) == {"model file being written", "model written, pointer not yet"}, caught_in
     assert f"partial at {before.steps:,} steps" in repro("list", str(spec)).stdout
     final = repro("run", str(spec), "--smoke", "--jobs", "1")
     assert final.returncode == 0, final.stdout + final.stderr
-    if before.resumes_at:
-        assert f"(resuming at {before.resumes_at:,} steps)" in final.stdout
+    assert f"(resuming at {before.resumes_at:,} steps)" in final.stdout
     assert run_state(folder).state == "done"
     assert _steps(folder) == list(range(BUFFER, total + 1, BUFFER)), "no duplicate or missing rows"
     assert _nan_safe(read_curve(folder / CURVE_FILE)[: len(kept_rows)]) == _nan_safe(kept_rows)
