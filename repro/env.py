@@ -69,6 +69,9 @@ class InstructionEnv(gym.Env):
         if self.method.uses_feedforward:
             k_b_joint = k_b_joint * self.gait.feedback_weights
         self.actions = ActionPath(self.method, k_b_joint, self.robot.lower_rad, self.robot.upper_rad)
+        # theta_ref of every step of an episode, computed once: each step needs it twice (its own
+        # feedforward, the next observation's), ~10 % of a training step when evaluated each time
+        self._reference_table = self.gait.reference(np.arange(max_steps + 1) * CONTROL_DT_S, period_scale, amplitude_scale)
         self.sim = Simulation(self.robot, fixed_base=fixed_base, start_pose_rad=self._reference(0))
         obs_size = 10 + 2 * n + (n if self.method.reference_in_observation else 0)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_size,), np.float32)
@@ -76,7 +79,9 @@ class InstructionEnv(gym.Env):
         self.steps = 0
 
     def _reference(self, step: int) -> np.ndarray:
-        return self.gait.reference(step * CONTROL_DT_S, self.period_scale, self.amplitude_scale)
+        if step < len(self._reference_table):
+            return self._reference_table[step].copy()  # a fresh array: it goes out in info (gymnasium's rule)
+        return self.gait.reference(step * CONTROL_DT_S, self.period_scale, self.amplitude_scale)  # stepped past truncation
 
     def _observe(self, theta_ref: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
         state = self.sim.state()

@@ -18,12 +18,18 @@ from typing import Any
 import numpy as np
 import torch
 from stable_baselines3 import PPO
+from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv
-from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
-from repro.cache import CURVE_COLUMNS, atomic_write_bytes, atomic_write_json, atomic_write_text, csv_text, read_curve
+from repro.cache import (
+    CURVE_COLUMNS,
+    atomic_write_bytes,
+    atomic_write_json,
+    atomic_write_text,
+    csv_text,
+    read_curve,
+)
 from repro.env import InstructionEnv
 from repro.errors import ReproError
 
@@ -34,44 +40,99 @@ class TrainingDiverged(ReproError):
     """Non-finite network weights or losses: the run stops and says so in its metadata."""
 
 
-class SerialVecEnv(DummyVecEnv):
-    """DummyVecEnv without its per-step deepcopy of the infos (8 % of a rollout's time).
+class InstructionPPO(PPO):
+    """SB3's PPO with a rollout loop of our own: the same samples, less work per policy call.
 
-    The copy guards against an env that reuses one info dict between steps; InstructionEnv and
-    Monitor build a fresh dict every step, so handing the dicts on is safe and changes nothing else
-    (same terminal_observation, TimeLimit.truncated and auto-reset as DummyVecEnv.step_wait).
+    SB3's collect_rollouts builds a torch.distributions.Normal, runs the callbacks and copies the
+    infos on every step; here the action is drawn from the actor's mean and std directly (the same
+    draw from torch's generator and the same arithmetic as Normal.rsample/log_prob, so the buffer is
+    bit-identical: tests/test_train.py), envs are stepped in place and episodes tallied without
+    Monitor. The update (`train`), the buffer, GAE and saving are SB3's, untouched.
     """
 
-    def step_wait(self) -> VecEnvStepReturn:
-        for i, env in enumerate(self.envs):
-            obs, self.buf_rews[i], terminated, truncated, info = env.step(self.actions[i])
-            self.buf_dones[i] = terminated or truncated
-            info["TimeLimit.truncated"] = truncated and not terminated
-            if self.buf_dones[i]:
-                info["terminal_observation"] = obs
-                obs, self.reset_infos[i] = env.reset()
-            self._save_obs(i, obs)
-            self.buf_infos[i] = info
-        return self._obs_from_buf(), np.copy(self.buf_rews), np.copy(self.buf_dones), list(self.buf_infos)
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.episodes: list[tuple[float, int, bool]] = []  # (return, length, failed), drained by the curve
+        self.episode_returns: np.ndarray | None = None  # per env, of the episode under way
+        self.episode_lengths: np.ndarray | None = None
+
+    def _excluded_save_params(self) -> list[str]:
+        """Episode tallies belong to this process's envs, which a resumed run resets."""
+        return [*super()._excluded_save_params(), "episodes", "episode_returns", "episode_lengths"]
+
+    def collect_rollouts(self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer,
+                         n_rollout_steps: int) -> bool:
+        """Fill the buffer with n_rollout_steps steps of every env (callbacks: rollout start/end only)."""
+        assert self._last_obs is not None and not self.use_sde
+        policy, envs = self.policy, env.envs  # the bare InstructionEnvs of make_env's DummyVecEnv
+        policy.set_training_mode(False)
+        rollout_buffer.reset()
+        callback.on_rollout_start()
+        if self.episode_returns is None:  # learn() has just reset the envs
+            self.episode_returns, self.episode_lengths = np.zeros(len(envs)), np.zeros(len(envs), dtype=int)
+        low, high = self.action_space.low, self.action_space.high
+        log_sqrt_2pi = math.log(math.sqrt(2 * math.pi))
+        with torch.no_grad():
+            std = policy.log_std.exp()
+            log_std, var = std.log(), std**2  # as Normal(mean, std) computes them
+            for _ in range(n_rollout_steps):
+                latent_pi, latent_vf = policy.mlp_extractor(policy.extract_features(torch.from_numpy(self._last_obs)))
+                values = policy.value_net(latent_vf)
+                mean = policy.action_net(latent_pi)
+                actions = mean + torch.empty_like(mean).normal_() * std
+                log_probs = (-((actions - mean) ** 2) / (2 * var) - log_std - log_sqrt_2pi).sum(dim=1)
+                actions_np = actions.numpy()
+                clipped = np.clip(actions_np, low, high)
+                new_obs = np.empty_like(self._last_obs)
+                rewards = np.empty(len(envs), dtype=np.float32)
+                dones = np.empty(len(envs), dtype=bool)
+                for i, instruction_env in enumerate(envs):
+                    obs, reward, terminated, truncated, info = instruction_env.step(clipped[i])
+                    rewards[i] = reward
+                    self.episode_returns[i] += reward
+                    self.episode_lengths[i] += 1
+                    dones[i] = terminated or truncated
+                    if dones[i]:
+                        self._end_episode(i, failed=info["failure"] is not None)
+                        if truncated and not terminated:  # time limit: bootstrap with the value (SB3 #633)
+                            terminal_value = policy.predict_values(torch.from_numpy(obs[None]))[0]
+                            rewards[i] += self.gamma * terminal_value
+                        obs, _ = instruction_env.reset()
+                    new_obs[i] = obs
+                self.num_timesteps += len(envs)
+                rollout_buffer.add(self._last_obs, actions_np, rewards, self._last_episode_starts, values, log_probs)
+                self._last_obs, self._last_episode_starts = new_obs, dones
+            last_values = policy.predict_values(torch.from_numpy(new_obs))
+        rollout_buffer.compute_returns_and_advantage(last_values=last_values, dones=dones)
+        callback.on_rollout_end()
+        return True
+
+    def _end_episode(self, i: int, failed: bool) -> None:
+        """Record env i's finished episode (for the curve and SB3's tensorboard log) and restart its tally."""
+        ret, length = float(self.episode_returns[i]), int(self.episode_lengths[i])
+        self.episodes.append((ret, length, failed))
+        self.ep_info_buffer.append({"r": ret, "l": length})
+        self.episode_returns[i], self.episode_lengths[i] = 0.0, 0
 
 
-def make_env(config: Any) -> SerialVecEnv:
-    """`n_envs` envs in this process: one batched policy call serves them all (the speed lever)."""
+def make_env(config: Any) -> DummyVecEnv:
+    """`n_envs` envs in this process: one batched policy call serves them all (the speed lever).
 
-    def one() -> Monitor:
-        return Monitor(InstructionEnv(gait=config.gait, method=config.method, k_b=config.k_b, reward=config.reward))
+    DummyVecEnv only holds them (SB3's learn() wants a VecEnv): InstructionPPO steps them itself."""
+    def one() -> InstructionEnv:
+        return InstructionEnv(gait=config.gait, method=config.method, k_b=config.k_b, reward=config.reward)
 
-    return SerialVecEnv([one for _ in range(int(config.ppo["n_envs"]))])
+    return DummyVecEnv([one for _ in range(int(config.ppo["n_envs"]))])
 
 
-def build_model(config: Any, env: DummyVecEnv, tb_dir: Path) -> PPO:
+def build_model(config: Any, env: DummyVecEnv, tb_dir: Path) -> InstructionPPO:
     """The paper's PPO (Section IV.C); settings come from config.ppo (repro/data/ppo.toml + spec),
     already validated by repro.spec (choices, ranges, buffer_size a multiple of n_envs)."""
     ppo = config.ppo
     n_envs = int(ppo["n_envs"])
     lr = float(ppo["learning_rate"])
     schedule = (lambda remaining: lr * remaining) if ppo["lr_schedule"] == "linear" else lr
-    return PPO(
+    return InstructionPPO(
         "MlpPolicy",
         env,
         learning_rate=schedule,
@@ -97,7 +158,7 @@ def build_model(config: Any, env: DummyVecEnv, tb_dir: Path) -> PPO:
 
 
 class _CurveAndCheckpoints(BaseCallback):
-    """Collects episode stats during a rollout; after each update writes a row and maybe a checkpoint."""
+    """After each update: a curve row from the rollout's episodes, and maybe a checkpoint."""
 
     def __init__(self, run_dir: Path, config: Any, rows: list[dict[str, Any]], wall_before: float) -> None:
         super().__init__()
@@ -109,19 +170,10 @@ class _CurveAndCheckpoints(BaseCallback):
         self.last_row_time = self.started
         self.last_row_steps = int(rows[-1]["timesteps"]) if rows else 0
         self.last_ckpt_steps = self.last_row_steps
-        self.returns: list[float] = []
-        self.lengths: list[int] = []
-        self.failures = 0
         self.pending = False
 
     def _on_step(self) -> bool:
-        for info in self.locals["infos"]:
-            episode = info.get("episode")
-            if episode is not None:
-                self.returns.append(float(episode["r"]))
-                self.lengths.append(int(episode["l"]))
-                self.failures += info.get("failure") is not None
-        return True
+        return True  # InstructionPPO's rollout calls no per-step callbacks
 
     def _on_rollout_end(self) -> None:
         self.pending = True
@@ -136,18 +188,19 @@ class _CurveAndCheckpoints(BaseCallback):
         _check_finite(self.model)
         now = time.monotonic()
         steps = int(self.model.num_timesteps)
-        have = bool(self.returns)
+        returns = [ret for ret, _, _ in self.model.episodes]
+        lengths = [length for _, length, _ in self.model.episodes]
         self.rows.append({
             "timesteps": steps,
-            "ep_rew_mean": float(np.mean(self.returns)) if have else math.nan,
-            "ep_rew_std": float(np.std(self.returns)) if have else math.nan,
-            "ep_len_mean": float(np.mean(self.lengths)) if have else math.nan,
-            "episodes": len(self.returns),
-            "failures": self.failures,
+            "ep_rew_mean": float(np.mean(returns)) if returns else math.nan,
+            "ep_rew_std": float(np.std(returns)) if returns else math.nan,
+            "ep_len_mean": float(np.mean(lengths)) if returns else math.nan,
+            "episodes": len(returns),
+            "failures": sum(failed for _, _, failed in self.model.episodes),
             "wall_s": round(self.wall_before + now - self.started, 3),
             "steps_per_s": round((steps - self.last_row_steps) / max(now - self.last_row_time, 1e-9), 1),
         })
-        self.returns, self.lengths, self.failures = [], [], 0
+        self.model.episodes.clear()
         self.last_row_steps, self.last_row_time = steps, now
         buffer = int(self.config.ppo["buffer_size"])
         last = steps >= int(self.config.steps)
@@ -189,14 +242,14 @@ def save_checkpoint(run_dir: Path, model: PPO, rows: list[dict[str, Any]]) -> No
             old.unlink()
 
 
-def _resume(run_dir: Path, env: DummyVecEnv) -> tuple[PPO | None, list[dict[str, Any]], str]:
+def _resume(run_dir: Path, env: DummyVecEnv) -> tuple[InstructionPPO | None, list[dict[str, Any]], str]:
     """Load the last checkpoint and the curve rows it belongs to; later rows are rolled back."""
     state_path = run_dir / "ckpt" / "state.json"
     rows: list[dict[str, Any]] = read_curve(run_dir / "curve.csv") if (run_dir / "curve.csv").exists() else []
     if not state_path.exists():
         return None, [], "fresh start" if not rows else f"no checkpoint: discarded {len(rows)} curve rows"
     state = json.loads(state_path.read_text())
-    model = PPO.load(run_dir / "ckpt" / state["model"], env=env, device="cpu")
+    model = InstructionPPO.load(run_dir / "ckpt" / state["model"], env=env, device="cpu")
     kept = [r for r in rows if int(r["timesteps"]) <= state["timesteps"]]
     if len(kept) != state["rows"]:
         raise ReproError(

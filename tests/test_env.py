@@ -56,6 +56,26 @@ def test_imitation_feedforward_enters_only_the_observation():
     env.close()
 
 
+@pytest.mark.parametrize("period_scale,amplitude_scale", [(1.0, 1.0), (1.3, 0.6)])
+def test_theta_ref_is_the_gaits_reference_at_every_step_even_past_truncation(period_scale, amplitude_scale):
+    """The env tabulates theta_ref per step; it must equal Gait.reference at t = step * 10 ms,
+    with the Fig. 12 scales, including steps beyond the episode's limit (computed on demand)."""
+    env = InstructionEnv("a1_stepping", method="INL-RO", period_scale=period_scale,
+                         amplitude_scale=amplitude_scale, max_steps=40)
+    _, info = env.reset(seed=0)
+    for step in range(1, 61):
+        commanded = info["theta_ref"]
+        _, _, _, truncated, info = env.step(np.zeros(12))
+        want = env.gait.reference(step * 0.01, period_scale, amplitude_scale)
+        assert np.abs(info["theta_ref"] - want).max() < 1e-12, step
+        assert np.abs(info["a_ff"] - angle_to_action(commanded, env.robot.lower_rad, env.robot.upper_rad)).max() < 1e-12
+        assert truncated is (step >= 40)
+    _, info = env.reset()
+    info["theta_ref"][:] = 9.0  # what a consumer does with info must not reach the next episode
+    assert np.abs(env.reset()[1]["theta_ref"] - env.gait.reference(0.0, period_scale, amplitude_scale)).max() < 1e-12
+    env.close()
+
+
 @pytest.mark.parametrize("gait", ["a1_stand", "biped_stand"])
 def test_robot_stands_for_two_seconds_on_a_constant_feedforward(gait):
     env = InstructionEnv(gait, method="INL", k_b=0.5)

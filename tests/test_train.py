@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from repro.cache import read_curve
 from repro.spec import expand, load_spec
@@ -53,33 +54,43 @@ def test_final_policy_loads_predicts_and_is_small(tmp_path: Path, smoke_config) 
     env.close()
 
 
-def test_serial_vec_env_steps_exactly_as_dummy_vec_env(smoke_config) -> None:
-    """SerialVecEnv only drops DummyVecEnv's deepcopy of the infos: same observations, rewards,
-    dones, auto-resets and terminal observations, step for step, over falls and resets."""
+def test_our_rollout_loop_collects_exactly_what_sb3s_does(tmp_path: Path, smoke_config, monkeypatch) -> None:
+    """InstructionPPO's rollout against SB3's own collect_rollouts (with Monitor-wrapped envs), same
+    seed, two PPO iterations over falls, time-limit truncations (value bootstrap) and auto-resets:
+    the buffer, GAE returns, the updated weights and the episode stats are identical."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from repro.train import SerialVecEnv, make_env
+    from repro import train as train_module
+    from repro.env import InstructionEnv
 
-    config = dataclasses.replace(smoke_config, ppo={**smoke_config.ppo, "n_envs": 3})
-    ours = make_env(config)
-    theirs = DummyVecEnv([lambda env=env: env for env in make_env(config).envs])  # the same Monitor-wrapped envs
-    assert isinstance(ours, SerialVecEnv) and type(theirs) is DummyVecEnv
-    rng = np.random.default_rng(0)
-    np.testing.assert_array_equal(ours.reset(), theirs.reset())
-    ends = 0
-    for _ in range(60):
-        actions = rng.uniform(-1.0, 1.0, (3, 12))
-        (obs_a, rew_a, done_a, info_a), (obs_b, rew_b, done_b, info_b) = ours.step(actions), theirs.step(actions)
-        np.testing.assert_array_equal(obs_a, obs_b)
-        np.testing.assert_array_equal(rew_a, rew_b)
-        np.testing.assert_array_equal(done_a, done_b)
-        for a, b in zip(info_a, info_b):
-            assert a.keys() == b.keys() and a["TimeLimit.truncated"] == b["TimeLimit.truncated"]
-            if "terminal_observation" in a:
-                np.testing.assert_array_equal(a["terminal_observation"], b["terminal_observation"])
-                assert (a["episode"]["r"], a["episode"]["l"]) == (b["episode"]["r"], b["episode"]["l"])  # "t" is wall time
-        ends += int(done_a.sum())
-    assert ends >= 3, "the test must cross falls and auto-resets"
-    assert len({id(i) for i in info_a}) == 3, "each env hands on its own fresh info dict"
-    ours.close()
-    theirs.close()
+    config = dataclasses.replace(smoke_config, ppo={**smoke_config.ppo, "n_envs": 4})
+    limit = 30  # IML-RO episodes last ~37 steps: some fall before 30, the others are truncated at 30
+
+    def envs(wrap):
+        return DummyVecEnv([lambda: wrap(InstructionEnv(config.gait, method=config.method, k_b=config.k_b,
+                                                        max_steps=limit))] * 4)
+
+    def trained(wrap):  # built and trained one after the other: the seed is set when a model is built
+        model = train_module.build_model(config, envs(wrap), tmp_path / "tb")
+        model.learn(total_timesteps=2 * int(config.ppo["buffer_size"]))
+        return model
+
+    ours = trained(lambda env: env)
+
+    class StockRollouts(train_module.InstructionPPO):
+        collect_rollouts = PPO.collect_rollouts
+
+    monkeypatch.setattr(train_module, "InstructionPPO", StockRollouts)
+    theirs = trained(Monitor)
+    assert type(theirs).collect_rollouts is PPO.collect_rollouts and type(ours).collect_rollouts is not PPO.collect_rollouts
+    for name in ("observations", "actions", "rewards", "episode_starts", "values", "log_probs", "advantages", "returns"):
+        np.testing.assert_array_equal(getattr(ours.rollout_buffer, name), getattr(theirs.rollout_buffer, name), err_msg=name)
+    for (name, a), b in zip(ours.policy.state_dict().items(), theirs.policy.state_dict().values()):
+        assert torch.equal(a, b), name
+    lengths = [info["l"] for info in ours.ep_info_buffer]
+    assert lengths == [info["l"] for info in theirs.ep_info_buffer]
+    np.testing.assert_allclose([i["r"] for i in ours.ep_info_buffer], [i["r"] for i in theirs.ep_info_buffer], atol=1e-6)  # Monitor rounds
+    assert limit in lengths and min(lengths) < limit, "the test must cross both truncations and falls"
+    assert [length for _, length, _ in ours.episodes] == lengths[-len(ours.episodes):]
