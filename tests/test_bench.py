@@ -1,0 +1,30 @@
+"""`repro bench --quick` through its real entry point: what it prints and the CSV it writes.
+
+Speeds themselves are not asserted (the machine is shared and noisy); the arithmetic is: the ratio
+is training over env, the time split adds up, and the commit and versions are recorded beside it.
+"""
+
+import csv
+from pathlib import Path
+
+import pytest
+
+
+def test_quick_bench_writes_both_robots_with_consistent_columns(tmp_path: Path, repro) -> None:
+    results = tmp_path / "results"
+    done = repro("bench", "--quick", results=results, timeout=600)
+    assert done.returncode == 0, done.stdout + done.stderr
+    (out,) = (results / "bench").glob("bench-*-quick.csv")
+    assert f"wrote {out}" in done.stdout
+    rows = {row["robot"]: row for row in csv.DictReader(out.open())}
+    assert set(rows) == {"a1", "biped"}
+    for robot, row in rows.items():
+        env, training = float(row["env_steps_per_s"]), float(row["train_steps_per_s"])
+        assert float(row["physics_calls_per_s"]) > env > 0 and training > 0, row
+        assert float(row["train_over_env"]) == pytest.approx(training / env, abs=2e-3)
+        assert row["rounds"] == "1" and len(row["round_ratios"].split()) == 1 and row["quick"] == "True"
+        shares = [float(row[f"train_share_{part}"]) for part in ("env", "update", "other")]
+        assert all(0.0 < share < 1.0 for share in shares) and sum(shares) == pytest.approx(1.0, abs=2e-3)
+        assert row["commit"] and row["v_torch"] and row["v_pybullet"]
+        assert f"training/env {float(row['train_over_env']):.2f}" in next(
+            line for line in done.stdout.splitlines() if line.startswith(robot))
