@@ -48,6 +48,7 @@ except ModuleNotFoundError as exc:
     ) from None
 
 CONNECT_TIMEOUT_S = 10.0
+WORKER_NICENESS = "RAY_worker_niceness"  # Ray's config variable, read by the raylet it starts
 TMP_PREFIX = "repro-ray-"  # + the task's pid: a folder whose process is gone is a leftover
 REPORT_S = 1.0  # how often a task reports progress and checks for a stop, and the driver pulls
 STATE = f"{CKPT_DIR}/{CKPT_STATE}"
@@ -238,6 +239,10 @@ class RayBackend:
                 # Ray turns 127.0.0.1 into this machine's network address (for other nodes to join);
                 # a private instance has no other nodes, so another loopback address keeps it off the net.
                 loopback = {"_node_ip_address": "127.0.0.2"} if sys.platform == "linux" else {}
+                # Ray starts its workers at nice 15, where any normal-priority process on this
+                # machine (a local training, a test suite) takes their cores; this instance's train
+                # at the local backend's priority unless the user set RAY_worker_niceness.
+                os.environ.setdefault(WORKER_NICENESS, "0")
                 ray.init(address="local", num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False,
                          **loopback)
             else:

@@ -96,6 +96,22 @@ def test_a_run_whose_worker_dies_keeps_its_checkpoint_others_finish_and_rerun_re
     assert not list(Path(tempfile.gettempdir()).glob(f"repro-ray-{pid}-*")), "the next task removed the leftover"
 
 
+def test_a_private_ray_instance_trains_at_normal_priority(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ray's default worker niceness (15) lets any other process starve the training tasks."""
+    import ray
+
+    from repro.ray_backend import WORKER_NICENESS, RayBackend
+
+    monkeypatch.delenv(WORKER_NICENESS, raising=False)
+    backend = RayBackend()
+    backend._connect()
+    try:
+        assert ray.get(ray.remote(lambda: os.nice(0)).remote(), timeout=120) == os.nice(0)
+    finally:
+        backend.shutdown()
+        os.environ.pop(WORKER_NICENESS, None)  # _connect set it in this process
+
+
 def test_without_ray_the_backend_says_how_to_install_it(tmp_path: Path) -> None:
     code = "import sys; sys.modules['ray'] = None; from repro.cli import main; " \
            "sys.exit(main(['run', 'fig7', '--smoke', '--backend', 'ray']))"  # `import ray` fails as if not installed
