@@ -120,15 +120,13 @@ def train_one(config_dict: dict[str, Any], folder: str, meta_base: dict[str, Any
         return {**outcome, "status": "busy", "message": str(exc)}
 
 
-def settle(run: Path, force: bool, repair: bool = True) -> tuple[dict[str, str] | None, list[str], int]:
+def settle(run: Path, force: bool) -> tuple[dict[str, str] | None, list[str], int]:
     """Under the run's lock, before training: undo what a crash left (or clear it for --force).
 
     Returns (an outcome if the run must not train now, what was rolled back, the step it resumes
-    at); every backend calls this, so local and Ray runs treat a folder alike. `repair=False` skips
-    the rollback: the Ray driver assembles a folder from files pulled at different moments, which
-    the rollback's consistency checks do not yet understand.
+    at); every backend calls this, so local and Ray runs treat a folder alike.
     """
-    rolled_back = [] if force or not repair else roll_back(run)  # a crash's leftovers, undone first
+    rolled_back = [] if force else roll_back(run)  # a crash's leftovers, undone first
     state = run_state(run)
     if force:
         _clear(run)
@@ -153,6 +151,7 @@ def _attempt(config: RunConfig, run: Path, meta_base: dict, outcome: dict, resum
              rolled_back: list[str]) -> dict[str, Any]:
     """Train with meta.json saying running, then complete / failed / interrupted; what roll_back
     undid before this attempt is recorded in meta.json and leads every message."""
+    rolled_back = [*meta_base.get("rolled_back", []), *rolled_back]  # a Ray driver's (in the real folder), then ours
     atomic_write_json(run / CONFIG_FILE, {"key": run_key(config), **key_ingredients(config), "config": config.to_dict()})
     previous = _previous_attempts(run)
     meta = {**meta_base, "status": "running", "pid": os.getpid(), "start": _now(), "resumed_from_steps": resumed_from,

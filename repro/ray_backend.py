@@ -295,9 +295,10 @@ class RayBackend:
         outcome = {"name": config.name, "figure": config.figure, "folder": str(run)}
         try:
             with run_lock(run):
-                verdict, _, _ = settle(run, force, repair=False)
+                verdict, rolled_back, _ = settle(run, force)
                 if verdict is not None:
                     return {**outcome, **verdict}
+                meta_base = {**meta_base, "rolled_back": rolled_back}  # recorded and said by the task, as locally
                 ref = _train_task.remote(config_dict, run.name, _resume_files(run), meta_base,
                                          key_ingredients(config), self._inbox)
                 return {**outcome, **self._follow(ref, run)}

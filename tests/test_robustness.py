@@ -529,15 +529,20 @@ def killed_at_first_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> tupl
     ],
     ids=["torn curve line", "cut-off checkpoint"],
 )
-def test_repro_run_rolls_back_torn_files_says_so_and_records_it(damage, said: str, resumed: int, tmp_path: Path,
-                                                                killed_at_first_checkpoint, repro) -> None:
+@pytest.mark.parametrize("backend", ["local", "ray"])
+def test_repro_run_rolls_back_torn_files_says_so_and_records_it(damage, said: str, resumed: int, backend: str,
+                                                                tmp_path: Path, killed_at_first_checkpoint,
+                                                                repro) -> None:
+    """The Ray driver rolls back the real folder as the local launcher does, before it ships it."""
+    if backend == "ray":
+        pytest.importorskip("ray", reason="Ray is not installed (pip install -e '.[ray]')")
     spec, results = killed_at_first_checkpoint
     shutil.copytree(results, tmp_path / "results")
     (folder,) = (run_dir(c) for c in expand(load_spec(str(spec)), smoke=True))
     first_row = read_curve(folder / CURVE_FILE)[0]
     damage(folder)
     assert "corrupt" in repro("status").stdout
-    result = repro("run", str(spec), "--smoke", "--jobs", "1")
+    result = repro("run", str(spec), "--smoke", "--jobs", "1", "--backend", backend)
     assert result.returncode == 0, result.stdout + result.stderr
     assert said in result.stdout
     assert _steps(folder) == [BUFFER, 2 * BUFFER] and run_state(folder).state == "done"
