@@ -282,7 +282,8 @@ def _save(fig: Any, figure: str, smoke: bool, missing: tuple[str, ...]) -> list[
     stem = f"{figure}_smoke" if smoke else figure
     written = [out_dir / f"{stem}.png", out_dir / f"{stem}.pdf"]
     for path in written:
-        fig.savefig(path, dpi=DPI)
+        # no CreationDate in the PDF: replotting the same cache gives the same bytes (no git noise)
+        fig.savefig(path, dpi=DPI, metadata={"CreationDate": None} if path.suffix == ".pdf" else None)
     plt.close(fig)
     if missing:
         print(f"{figure}: {len(missing)} run(s) not plotted:")

@@ -153,6 +153,14 @@ def test_one_smoke_seed_is_labelled_shortened_and_has_no_ci(capsys: pytest.Captu
     assert "IML_biped_stepping_s0_smoke (missing)" in capsys.readouterr().out
 
 
+def test_replotting_the_same_cache_writes_the_same_bytes() -> None:
+    spec = load_spec("fig5")
+    write_figure("fig5", lambda c: [10.0, 20.0], smoke=True)
+    first = {p.name: p.read_bytes() for p in plots.plot_figure(spec, smoke=True)}
+    time.sleep(1.1)  # a PDF CreationDate has one-second resolution
+    assert {p.name: p.read_bytes() for p in plots.plot_figure(spec, smoke=True)} == first
+
+
 def test_no_runs_at_all_still_draws_a_figure_saying_so(capsys: pytest.CaptureFixture) -> None:
     spec = load_spec("fig8")
     written = plots.plot_figure(spec, smoke=False)
