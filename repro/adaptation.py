@@ -9,6 +9,10 @@ factor bounds the range; bisection refines each bound to BISECT_TOL. Every evalu
 cached beside the range: results/fig12/<source run folder>/{episodes.csv, range.csv, config.json}.
 """
 
+import multiprocessing
+import signal
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -151,3 +155,35 @@ def evaluate_run(config: RunConfig) -> Path | None:
     atomic_write_text(out / "range.csv", csv_text(ranges, RANGE_COLUMNS))
     atomic_write_json(out / CONFIG_FILE, wanted)
     return out
+
+
+
+def evaluate_runs(configs: list[RunConfig], jobs: int) -> Iterator[tuple[RunConfig, Path | None]]:
+    """evaluate_run for each config, `jobs` source runs at a time, yielded in the configs' order.
+
+    Each evaluation is a few dozen serial episodes of one policy, so source runs are the
+    parallelism: one spawned process per job, one torch thread each, like training runs. The
+    workers are born with SIGINT ignored: Ctrl-C is the parent's, which kills them (a range is
+    written atomically at the end of its evaluation, so a killed one leaves nothing behind)."""
+    if jobs == 1 or len(configs) <= 1:
+        for config in configs:
+            yield config, evaluate_run(config)
+        return
+    from repro.launch import single_torch_thread
+
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:  # spawn-context workers start on submit, inheriting the ignored SIGINT
+        pool = ProcessPoolExecutor(min(jobs, len(configs)), mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=single_torch_thread)
+        futures = [pool.submit(evaluate_run, config) for config in configs]
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    try:
+        for config, future in zip(configs, futures):
+            yield config, future.result()
+    except BaseException:  # Ctrl-C, a failed evaluation, or the caller stopped early
+        pool.shutdown(wait=False, cancel_futures=True)
+        for worker in multiprocessing.active_children():
+            worker.terminate()
+        raise
+    pool.shutdown()

@@ -7,11 +7,14 @@
    which training does not see;
 3. training: PPO steps/s exactly as `repro run` trains (the fig5/fig6 INL config, paper settings),
    one run per core, summed; timed from each run's own curve (model set-up and imports excluded).
-The ratio 3/2 says how much of the simulator's speed training keeps. Phases 2 and 3 alternate in
-rounds (3, or 1 with --quick), each training phase one PPO iteration per run. Within training, the
-time in env.step and in PPO's update is clocked too (the training processes only), so the CSV also
-says where training time goes, a split that machine load cannot skew the way it skews two phases. Results go to
-results/bench/bench-<UTC time>.csv with the commit and machine beside them.
+The ratio 3/2 says how much of the simulator's speed training keeps. Its ceiling (what it would
+be if the rollout cost nothing beyond env steps) is env step / (env step + update per sample): the
+update, 3 epochs through the paper's 3x512 actor (~10 MFLOP per sample), does not shrink with a
+faster rollout. Phases 2 and 3 alternate in rounds (3, or 1 with --quick), each training phase one
+PPO iteration per run. Within training, the time in env.step and in PPO's update is clocked too
+(the training processes only), so the CSV also says where training time goes, a split that machine
+load cannot skew the way it skews two phases. Results go to results/bench/bench-<UTC time>.csv
+with the commit and machine beside them.
 """
 
 import dataclasses
@@ -31,16 +34,9 @@ import numpy as np
 
 from repro import paths
 from repro.cache import atomic_write_text, csv_text, library_versions, read_curve
+from repro.launch import single_torch_thread
 
 ROBOT_FIGURES = {"a1": "fig6", "biped": "fig5"}  # the stepping figures: INL run of each robot
-
-
-def _single_thread() -> None:
-    os.environ["OMP_NUM_THREADS"] = "1"
-    os.environ["MKL_NUM_THREADS"] = "1"
-    import torch
-
-    torch.set_num_threads(1)
 
 
 def physics_rate(robot_name: str, seconds: float) -> float:
@@ -62,7 +58,7 @@ def physics_rate(robot_name: str, seconds: float) -> float:
 
 
 def _env_worker(robot_name: str, seconds: float) -> tuple[int, float]:
-    _single_thread()
+    single_torch_thread()
     from repro.env import InstructionEnv
     from repro.spec import load_ppo_defaults
 
@@ -95,7 +91,7 @@ def _time_calls(owner: type, method: str, totals: dict[str, float]) -> None:
 
 def _train_worker(robot_name: str, iterations: int, seed: int) -> tuple[int, float, float, float]:
     """Steps, wall seconds, and the seconds spent in env.step and in PPO's update within them."""
-    _single_thread()
+    single_torch_thread()
     from stable_baselines3 import PPO
 
     from repro.env import InstructionEnv
@@ -147,6 +143,8 @@ def main(quick: bool = False) -> int:
             train_rates.append(_rate(runs))
         env, training = float(np.mean(env_rates)), float(np.mean(train_rates))
         wall, in_env, in_update = (sum(r[i] for r in trainings) for i in (1, 2, 3))
+        env_ms = 1e3 * jobs / env  # one env step, in a process of its own
+        update_ms = 1e3 * in_update / sum(r[0] for r in trainings)  # PPO's update, per sample
         rows.append({
             "robot": robot_name, "processes": jobs, "rounds": rounds, "physics_calls_per_s": round(physics),
             "env_steps_per_s": round(env), "train_steps_per_s": round(training),
@@ -154,13 +152,16 @@ def main(quick: bool = False) -> int:
             "round_ratios": " ".join(f"{t / e:.3f}" for t, e in zip(train_rates, env_rates)),
             "train_share_env": round(in_env / wall, 3), "train_share_update": round(in_update / wall, 3),
             "train_share_other": round(1.0 - (in_env + in_update) / wall, 3),
+            "env_ms_per_step": round(env_ms, 4), "update_ms_per_sample": round(update_ms, 4),
+            "ceiling_free_rollout": round(env_ms / (env_ms + update_ms), 3),
         })
         row = rows[-1]
         print(
             f"{robot_name:6s} physics {physics:8.0f} calls/s (1 proc) | env {env:6.0f} steps/s | "
             f"training {training:6.0f} steps/s ({jobs} procs) | training/env {training / env:.2f} "
             f"(rounds: {row['round_ratios']}) | training time: env.step {row['train_share_env']:.0%}, "
-            f"update {row['train_share_update']:.0%}, rest of rollout {row['train_share_other']:.0%}",
+            f"update {row['train_share_update']:.0%}, rest of rollout {row['train_share_other']:.0%} | "
+            f"ceiling with a free rollout {row['ceiling_free_rollout']:.2f}",
             flush=True,
         )
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")

@@ -136,15 +136,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
                   backend_options=options)
     for spec in specs:
         if spec.kind == "adaptation" and code in (0, 1):
-            _evaluate_adaptation(spec, args.smoke, args.seeds)
+            _evaluate_adaptation(spec, args.smoke, args.seeds, args.jobs)
     return code
 
 
-def _evaluate_adaptation(spec: Spec, smoke: bool, seeds: int | None) -> None:
-    """Fig. 12's ranges for every finished source run (cached by repro.adaptation; stale ones redone)."""
+def _evaluate_adaptation(spec: Spec, smoke: bool, seeds: int | None, jobs: int) -> None:
+    """Fig. 12's ranges for every finished source run (cached by repro.adaptation; stale ones
+    redone), `jobs` source runs at a time."""
     adaptation = _lazy("repro.adaptation")
-    for config in expand(spec, smoke=smoke, seeds=seeds):
-        out = adaptation.evaluate_run(config)
+    for config, out in adaptation.evaluate_runs(expand(spec, smoke=smoke, seeds=seeds), jobs):
         what = f"ranges in {out}" if out is not None else "skipped: its training run is not done"
         print(f"adaptation  {config.figure}/{config.name}: {what}", flush=True)
 

@@ -82,13 +82,19 @@ BACKENDS: dict[str, Callable[..., Backend]] = {"local": LocalBackend, "ray": _ra
 _worker = {"in_run": False, "interrupted": False}
 
 
-def _init_worker() -> None:
-    """One BLAS/torch thread per run (runs are the parallelism); Ctrl-C handled by _on_sigint."""
+def single_torch_thread() -> None:
+    """One BLAS/torch thread in this process: processes are the parallelism (on 2 cores torch's
+    default threading made small-MLP PPO several times slower)."""
     os.environ["OMP_NUM_THREADS"] = "1"
     os.environ["MKL_NUM_THREADS"] = "1"
     import torch
 
     torch.set_num_threads(1)
+
+
+def _init_worker() -> None:
+    """One BLAS/torch thread per run (runs are the parallelism); Ctrl-C handled by _on_sigint."""
+    single_torch_thread()
     if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:  # nohup-style launches stay immune
         signal.signal(signal.SIGINT, _on_sigint)
 

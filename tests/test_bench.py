@@ -1,7 +1,8 @@
 """`repro bench --quick` through its real entry point: what it prints and the CSV it writes.
 
 Speeds themselves are not asserted (the machine is shared and noisy); the arithmetic is: the ratio
-is training over env, the time split adds up, and the commit and versions are recorded beside it.
+is training over env, the time split adds up, the ceiling is env step / (env step + update), and
+the commit and versions are recorded beside it.
 """
 
 import csv
@@ -25,6 +26,9 @@ def test_quick_bench_writes_both_robots_with_consistent_columns(tmp_path: Path, 
         assert row["rounds"] == "1" and len(row["round_ratios"].split()) == 1 and row["quick"] == "True"
         shares = [float(row[f"train_share_{part}"]) for part in ("env", "update", "other")]
         assert all(0.0 < share < 1.0 for share in shares) and sum(shares) == pytest.approx(1.0, abs=2e-3)
+        env_ms, update_ms = float(row["env_ms_per_step"]), float(row["update_ms_per_sample"])
+        assert env_ms == pytest.approx(1e3 * int(row["processes"]) / env, rel=2e-3) and update_ms > 0
+        assert float(row["ceiling_free_rollout"]) == pytest.approx(env_ms / (env_ms + update_ms), abs=2e-3)
         assert row["commit"] and row["v_torch"] and row["v_pybullet"]
         assert f"training/env {float(row['train_over_env']):.2f}" in next(
             line for line in done.stdout.splitlines() if line.startswith(robot))

@@ -6,6 +6,7 @@ resumption are test_robustness.py.
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -143,6 +144,50 @@ def test_an_adaptation_spec_trains_its_source_then_measures_ranges(tmp_path: Pat
     assert "adaptation  walk/INL_kb0.5_biped_walk_s0_smoke: ranges in" in result.stdout
     assert (folder.parent.parent / "fig12" / folder.name / "range.csv").is_file()
     assert "fig12" not in repro("status").stdout, "adaptation outputs are not run folders"
+
+
+def _files_in(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_adaptation_ranges_in_parallel_equal_serial_ones_and_ctrl_c_leaves_none_half_written(
+        tmp_path: Path, repro) -> None:
+    (tmp_path / "walk.toml").write_text(SPEC.format(steps=1024).replace('"biped_stepping"', '"biped_walk"'))
+    spec = tmp_path / "ranges.toml"
+    spec.write_text('title = "ranges"\nkind = "adaptation"\nsource = ["walk.toml"]\n')
+    names = [run_dir(c).name for c in expand(load_spec(str(spec)), smoke=True, seeds=2)]
+    ranges = tmp_path / "results" / "fig12"
+
+    parallel = repro("run", str(spec), "--smoke", "--seeds", "2", "--jobs", "2")
+    assert parallel.returncode == 0, parallel.stdout + parallel.stderr
+    lines = [line for line in parallel.stdout.splitlines() if line.startswith("adaptation  ")]
+    assert [line.split(":")[0] for line in lines] == [f"adaptation  walk/{n.rsplit('-', 1)[0]}" for n in names]
+    measured = {name: _files_in(ranges / name) for name in names}
+    assert all(set(files) == {"config.json", "episodes.csv", "range.csv"} for files in measured.values())
+
+    shutil.rmtree(ranges)
+    runner = subprocess.Popen(
+        [sys.executable, "-m", "repro.cli", "run", str(spec), "--smoke", "--seeds", "2", "--jobs", "2"], cwd=ROOT,
+        env=dict(os.environ, PYTHONPATH=str(ROOT)), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    while " runs: " not in (line := runner.stdout.readline()):  # the sources are cache hits
+        assert line, "the run ended before its adaptation phase"
+    time.sleep(1.0)  # the evaluators are starting: spawning, importing, loading the policies
+    os.killpg(runner.pid, signal.SIGINT)
+    out, err = runner.communicate(timeout=60)
+    assert runner.returncode == 130 and "repro: interrupted" in err and "Traceback" not in out + err
+    deadline = time.monotonic() + 10
+    with pytest.raises(ProcessLookupError):  # no evaluator outlives the command
+        while time.monotonic() < deadline:
+            os.killpg(runner.pid, 0)
+            time.sleep(0.1)
+    for name in names:
+        assert not (ranges / name).exists() or _files_in(ranges / name) == measured[name], "half-written range"
+
+    serial = repro("run", str(spec), "--smoke", "--seeds", "2", "--jobs", "1")
+    assert serial.returncode == 0, serial.stdout + serial.stderr
+    assert {name: _files_in(ranges / name) for name in names} == measured, "parallel and serial ranges differ"
 
 
 def test_a_run_another_figure_already_trained_is_copied_not_retrained(tmp_path: Path, repro) -> None:
