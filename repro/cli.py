@@ -121,7 +121,10 @@ def _cmd_status(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     if args.address is not None and args.backend != "ray":
         raise ReproError(f"--address {args.address} is a Ray cluster's address; it needs --backend ray")
-    specs = [load_spec(figure) for figure in args.figures]  # all validated before anything runs
+    if "all" in args.figures and len(args.figures) > 1:
+        raise ReproError(f"'all' already names every figure; give it alone, not with {', '.join(f for f in args.figures if f != 'all')}")
+    figures = figure_names() if args.figures == ["all"] else args.figures
+    specs = [load_spec(figure) for figure in figures]  # all validated before anything runs
     configs: list[RunConfig] = []
     for spec in specs:
         if spec.sources:
@@ -225,7 +228,7 @@ def _parser() -> argparse.ArgumentParser:
     p.set_defaults(handler=_cmd_list)
 
     p = commands.add_parser("run", help="train a figure's runs (cached runs are skipped, partial ones resumed)")
-    p.add_argument("figures", nargs="+", metavar="FIG", help="figure name (fig5) or path of a spec file")
+    p.add_argument("figures", nargs="+", metavar="FIG", help="figure name (fig5), path of a spec file, or all")
     p.add_argument("--smoke", action="store_true", help="the spec's shortened [smoke] version (CI size)")
     p.add_argument("--seeds", type=_positive, metavar="N", help="seeds 0..N-1 instead of the spec's count")
     p.add_argument("--jobs", type=_positive, default=os.cpu_count() or 1, metavar="N",

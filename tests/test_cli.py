@@ -55,6 +55,7 @@ def test_help_everywhere(command: list[str], repro) -> None:
         (["run"], "the following arguments are required: FIG"),
         (["run", "fig7", "--jobs", "0"], "argument --jobs: must be a whole number >= 1, got '0'"),
         (["run", "fig7", "--seeds", "-1"], "argument --seeds: must be a whole number >= 1, got '-1'"),
+        (["run", "all", "fig5"], "'all' already names every figure; give it alone, not with fig5"),
         (["run", "fig7", "--backend", "slurm"], "argument --backend: invalid choice: 'slurm'"),
         (["render", "biped_walk", "--gif", "--mp4"], "argument --mp4: not allowed with argument --gif"),
         (["clean", "fig77"], "unknown figure 'fig77' (did you mean 'fig7'?)"),

@@ -1,7 +1,7 @@
 """Every figure's smoke variant end to end through the real CLI (issue 4's CI requirement):
-`repro run` trains figs. 5-9 (fig12 trains its fig8/fig9 sources, then measures their ranges),
-`repro plot all --smoke` draws figs. 5-12 (the fig10/fig11 filmstrips render the smoke policies),
-and a second `repro run` is a cache hit that changes no file. The runs are trained once per module.
+`repro run all` trains figs. 5-9 once (figs. 10-12 use the fig8/fig9 runs; fig12 then measures
+their ranges), `repro plot all --smoke` draws figs. 5-12 (the fig10/fig11 filmstrips render the
+smoke policies), and a second `repro run` is a cache hit that changes no file. The runs are trained once per module.
 """
 
 import json
@@ -14,8 +14,7 @@ import pytest
 from repro.cache import read_curve, run_dir, run_state
 from repro.spec import expand, load_spec
 
-FIGURES = ["fig5", "fig6", "fig7", "fig8", "fig9", "fig12"]
-RUN = ["run", *FIGURES, "--smoke", "--seeds", "1", "--jobs", "2"]
+RUN = ["run", "all", "--smoke", "--seeds", "1", "--jobs", "2"]
 CURVE_FIGURES = ["fig5", "fig6", "fig7", "fig8", "fig9"]
 
 
@@ -43,6 +42,7 @@ def test_every_smoke_run_trains_once_with_a_clean_curve(smoke_all: dict) -> None
     assert len(configs) == 23
     # Fig. 7's k_b = 0.5 run is Fig. 5's INL run (one key): trained once, then copied
     assert "\n23 runs: 1 cache hit, 22 trained (" in run.stdout
+    assert all(f"{figure} uses the runs of fig8" in run.stdout for figure in ("fig10", "fig12"))
     assert "cache hit   fig7/INL_kb0.5_biped_stepping_s0_smoke: copied from " in run.stdout
     for config in configs:
         folder = smoke_all["results"] / config.figure / run_dir(config).name
