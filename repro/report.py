@@ -35,6 +35,9 @@ WIDE = ("biped_walk", "biped_level_walk")
 REPRODUCED, NOT_REPRODUCED, NOT_YET_RUN, SMOKE_ONLY = "reproduced", "not reproduced", "not yet run", "smoke only"
 # full-length runs with at least one complete seed per curve, but not all seeds yet
 PROVISIONALLY_REPRODUCED, PROVISIONALLY_NOT = "provisionally reproduced", "provisionally not reproduced"
+# no check fails, but one needs steps that a curve never reached: longer runs would decide it
+UNDECIDED, PROVISIONALLY_UNDECIDED = "undecided", "provisionally undecided"
+MARKS = {True: "x", False: " ", None: "?"}  # a check in REPORT.md: holds, fails, undecided
 
 
 # --- numbers of one curves figure ----------------------------------------------------------------
@@ -86,6 +89,48 @@ def figure_stats(runs: FigureRuns) -> FigureStats:
     return FigureStats(runs, low, best, threshold, groups)
 
 
+@dataclass(frozen=True)
+class Bound:
+    """A number computed from steps to threshold, where a seed that never reached the threshold
+    counts its last step: its true steps are at least that, so the number is then only a bound.
+    `may_be_lower` / `may_be_higher`: the true value can lie on that side of `value`."""
+
+    value: float
+    may_be_lower: bool = False
+    may_be_higher: bool = False
+
+    @classmethod
+    def steps(cls, group: GroupStats) -> "Bound":
+        return cls(float(group.steps.mean()), may_be_higher=group.censored > 0)
+
+    def __truediv__(self, other: "Bound") -> "Bound":
+        return Bound(self.value / other.value, self.may_be_lower or other.may_be_higher,
+                     self.may_be_higher or other.may_be_lower)
+
+    def like(self, value: float) -> "Bound":
+        """A statistic that moves with this one (its CI bound): bounded on the same sides."""
+        return Bound(value, self.may_be_lower, self.may_be_higher)
+
+    def text(self, digits: int = 2) -> str:
+        side = {(False, True): " or more", (True, False): " or less", (True, True): " (bound unknown)"}
+        return f"{self.value:.{digits}f}{side.get((self.may_be_lower, self.may_be_higher), '')}"
+
+
+def at_least(a: Bound, b: Bound | float, strict: bool = False) -> bool | None:
+    """a >= b (a > b if strict): True or False when the bounds settle it, None when they cannot."""
+    b = b if isinstance(b, Bound) else Bound(b)
+    holds = a.value > b.value if strict else a.value >= b.value
+    if holds:
+        return None if a.may_be_lower or b.may_be_higher else True
+    return None if a.may_be_higher or b.may_be_lower else False
+
+
+def within(a: Bound, low: float, high: float) -> bool | None:
+    """low <= a <= high, as settled by the bounds (None: they cannot say)."""
+    above, below = at_least(a, low), at_least(Bound(high), a)
+    return False if False in (above, below) else None if None in (above, below) else True
+
+
 # --- claims --------------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -108,7 +153,7 @@ class Measure:
 @dataclass(frozen=True)
 class Check:
     rule: str
-    passed: bool
+    passed: bool | None  # None: undecided (it needs steps a curve never reached)
 
 
 @dataclass
@@ -133,6 +178,10 @@ class Claim:
 
 def _num(x: float) -> str:
     return f"{x:,.0f}" if abs(x) >= 100 else f"{x:.3g}"
+
+
+def _steps(b: Bound) -> str:
+    return f"{_num(b.value)}{' or more' if b.may_be_higher else ''}"
 
 
 def _cell(text: str) -> str:
@@ -162,17 +211,17 @@ def _claim1(data: dict[str, FigureStats]) -> tuple[list[Measure], list[Check]]:
     for fig, s in data.items():
         inl, ro = _groups(s, "INL", "INL-RO")
         diff = float(inl.final.mean() - ro.final.mean())
-        ratio = float(ro.steps.mean() / inl.steps.mean())
+        ratio = Bound.steps(ro) / Bound.steps(inl)
         measures += [
             Measure(f"{fig}: final reward INL - INL-RO", diff, stats.difference_ci(inl.final, ro.final)),
             Measure(f"{fig}: |INL - INL-RO| / reward span", abs(diff) / s.span, has_ci=False),
-            Measure(f"{fig}: steps to threshold INL-RO / INL", ratio, stats.ratio_ci(ro.steps, inl.steps)),
+            Measure(f"{fig}: steps to threshold INL-RO / INL", ratio.value, stats.ratio_ci(ro.steps, inl.steps)),
         ]
         checks += [
             Check(f"{fig}: |final INL - INL-RO| = {_num(abs(diff))} <= {SAME_TOL:g} x span ({_num(SAME_TOL * s.span)})",
                   abs(diff) <= SAME_TOL * s.span),
-            Check(f"{fig}: steps ratio INL-RO / INL = {ratio:.2f} in [{SAME_RATIO[0]:.2f}, {SAME_RATIO[1]:.2f}]",
-                  SAME_RATIO[0] <= ratio <= SAME_RATIO[1]),
+            Check(f"{fig}: steps ratio INL-RO / INL = {ratio.text()} in [{SAME_RATIO[0]:.2f}, {SAME_RATIO[1]:.2f}]",
+                  within(ratio, *SAME_RATIO)),
         ]
     return measures, checks
 
@@ -201,23 +250,24 @@ def _claim3(data: dict[str, FigureStats]) -> tuple[list[Measure], list[Check]]:
     measures, checks, ratios = [], [], {}
     for fig, s in data.items():
         inl, ro = _groups(s, "INL", "IML-RO")
-        ratios[fig] = ratio = float(ro.steps.mean() / inl.steps.mean())
+        ratios[fig] = ratio = Bound.steps(ro) / Bound.steps(inl)
         ratio_ci = stats.ratio_ci(ro.steps, inl.steps)
         diff = float(inl.final.mean() - ro.final.mean())
         diff_ci = stats.difference_ci(inl.final, ro.final)
         measures += [
-            Measure(f"{fig}: steps to threshold IML-RO / INL", ratio, ratio_ci, "x"),
+            Measure(f"{fig}: steps to threshold IML-RO / INL", ratio.value, ratio_ci, "x"),
             Measure(f"{fig}: final reward INL - IML-RO", diff, diff_ci),
         ]
         checks += _checks(
-            Check(f"{fig}: steps ratio IML-RO / INL = {ratio:.2f} >= {FAR_FEWER:g}", ratio >= FAR_FEWER),
-            ratio_ci and Check(f"{fig}: steps ratio, 95% CI lower bound {ratio_ci[0]:.2f} > 1", ratio_ci[0] > 1),
+            Check(f"{fig}: steps ratio IML-RO / INL = {ratio.text()} >= {FAR_FEWER:g}", at_least(ratio, FAR_FEWER)),
+            ratio_ci and Check(f"{fig}: steps ratio, 95% CI lower bound {ratio.like(ratio_ci[0]).text()} > 1",
+                               at_least(ratio.like(ratio_ci[0]), 1.0, strict=True)),
             Check(f"{fig}: final INL - IML-RO = {_num(diff)} > 0", diff > 0),
             diff_ci and Check(f"{fig}: final INL - IML-RO, 95% CI lower bound {_num(diff_ci[0])} > 0", diff_ci[0] > 0),
         )
     if {"fig5", "fig6"} <= set(ratios):
-        checks.append(Check(f"quadruped gain larger: ratio fig6 {ratios['fig6']:.2f} > fig5 {ratios['fig5']:.2f}",
-                            ratios["fig6"] > ratios["fig5"]))
+        checks.append(Check(f"quadruped gain larger: ratio fig6 {ratios['fig6'].text()} > fig5 {ratios['fig5'].text()}",
+                            at_least(ratios["fig6"], ratios["fig5"], strict=True)))
     return measures, checks
 
 
@@ -236,10 +286,11 @@ def _claim4(data: dict[str, FigureStats]) -> tuple[list[Measure], list[Check]]:
         ]
     final = {k: float(v.final.mean()) for k, v in g.items()}
     early = {k: float(v.early.mean()) for k, v in g.items()}
-    steps = {k: float(v.steps.mean()) for k, v in g.items()}
+    steps = {k: Bound.steps(v) for k, v in g.items()}
     tol = SAME_TOL * s.span
     high_final, high_early = min(final["0.5"], final["1"]), min(early["0.5"], early["1"])
-    high_steps = max(steps["0.5"], steps["1"])
+    slower_of = max(steps["0.5"], steps["1"], key=lambda b: b.value)
+    high_steps = Bound(SLOWER * slower_of.value, may_be_higher=steps["0.5"].may_be_higher or steps["1"].may_be_higher)
     checks = [
         *(Check(f"k_b {k} converges high: final {_num(final[k])} >= best {_num(s.best)} - {SAME_TOL:g} x span",
                 final[k] >= s.best - tol) for k in ("0.5", "1")),
@@ -247,8 +298,8 @@ def _claim4(data: dict[str, FigureStats]) -> tuple[list[Measure], list[Check]]:
                 f"{SAME_TOL:g} x span", final[k] <= high_final - tol) for k in ("0.1", "0.3")),
         *(Check(f"k_b {k} fast at first: reward at {EARLY_FRACTION:g} x steps {_num(early[k])} >= min(k_b 0.5, 1) "
                 f"{_num(high_early)} - {SAME_TOL:g} x span", early[k] >= high_early - tol) for k in ("0.1", "0.3")),
-        *(Check(f"k_b {k} markedly slower: steps {_num(steps[k])} >= {SLOWER:g} x max(k_b 0.5, 1) {_num(high_steps)}",
-                steps[k] >= SLOWER * high_steps) for k in ("1.2", "1.5")),
+        *(Check(f"k_b {k} markedly slower: steps {_steps(steps[k])} >= {SLOWER:g} x max(k_b 0.5, 1) "
+                f"{_steps(slower_of)}", at_least(steps[k], high_steps)) for k in ("1.2", "1.5")),
     ]
     return measures, checks
 
@@ -360,7 +411,8 @@ CLAIMS = (
           f"reward; k_b 0.1 and 0.3 end at least {SAME_TOL:g} x span below the lower of k_b 0.5 and 1, yet at "
           f"{EARLY_FRACTION:g} x the training steps are no more than {SAME_TOL:g} x span below them; k_b 1.2 and 1.5 "
           f"need >= {SLOWER:g} x the steps to threshold of the slower of k_b 0.5 and 1 (a curve that never reaches "
-          "the threshold counts its last step, so it is judged at least that slow).", _claim4),
+          "the threshold counts its last step: at least that slow; undecided when that bound cannot settle it).",
+          _claim4),
     Claim(5, "All biped gaits are learned within 1M steps and all quadruped gaits within 3M steps.",
           "Sec. V.B; Figs. 8, 9: 1 million (biped) and 3 million (quadruped) steps are enough to learn all gaits.",
           ("fig8", "fig9"),
@@ -397,17 +449,18 @@ def judge(claim: Claim, cache: dict[tuple[str, bool], Any]) -> Result:
     full, smoke = data(False), data(True)
     missing = [f"{f}: {item}" for f, d in full.items() for item in d.missing]
 
-    def result(source: dict[str, Any], label: str, verdict_of: Callable[[bool], str]) -> Result:
+    def result(source: dict[str, Any], label: str, verdict_of: Callable[[bool | None], str]) -> Result:
         measures, checks = claim.judge({f: _prepared(d) for f, d in source.items()})
-        verdict = verdict_of(all(c.passed for c in checks))
+        outcomes = [c.passed for c in checks]
+        verdict = verdict_of(False if False in outcomes else None if None in outcomes else True)
         return Result(verdict, label, measures, checks, missing, {c for d in source.values() for c in d.commits})
 
     # Best evidence first: complete full runs, then full runs with a seed per curve, then smoke runs.
     if all(d.complete for d in full.values()):
-        return result(full, "full runs", lambda ok: REPRODUCED if ok else NOT_REPRODUCED)
+        return result(full, "full runs", lambda ok: {True: REPRODUCED, None: UNDECIDED}.get(ok, NOT_REPRODUCED))
     if all(d.usable for d in full.values()):
         return result(full, "full runs, incomplete: provisional",
-                      lambda ok: PROVISIONALLY_REPRODUCED if ok else PROVISIONALLY_NOT)
+                      lambda ok: {True: PROVISIONALLY_REPRODUCED, None: PROVISIONALLY_UNDECIDED}.get(ok, PROVISIONALLY_NOT))
     if all(d.complete for d in smoke.values()):
         return result(smoke, "SHORTENED (smoke) runs", lambda ok: SMOKE_ONLY)
     if all(d.usable for d in smoke.values()):
@@ -465,7 +518,8 @@ def _markdown(results: list[tuple[Claim, Result]], figures: list[FigureStats]) -
         f"- Final reward: mean of the unsmoothed rows in the last {stats.FINAL_FRACTION:.0%} of a run's steps, per seed.",
         f"- Threshold (per figure): lowest start + {THRESHOLD_FRACTION:g} x span, where {SPAN_TEXT} (seed means). "
         "Steps to threshold: first step at which a seed's smoothed curve reaches it (linear interpolation "
-        "between logged rows); a seed that never does counts its last step.",
+        "between logged rows); a seed that never does counts its last step, so its curve's steps (and ratios "
+        "built on them) are then only bounds, written 'or more' / 'or less'.",
         f"- 95% CIs: percentile bootstrap over seeds, {stats.BOOTSTRAP_RESAMPLES} resamples, RNG seed "
         f"{stats.BOOTSTRAP_SEED} (reports are reproducible); differences and ratios between curves resample each "
         "curve's seeds independently (stratified). One seed: no CI, and checks on CIs are skipped.",
@@ -475,9 +529,12 @@ def _markdown(results: list[tuple[Claim, Result]], figures: list[FigureStats]) -
         "",
         f"- **{REPRODUCED}**: the full-length runs of every figure the claim uses are complete and every check holds.",
         f"- **{NOT_REPRODUCED}**: those runs are complete and at least one check fails.",
+        f"- **{UNDECIDED}**: those runs are complete and no check fails, but at least one (marked [?]) cannot be "
+        "decided: it compares steps to threshold, and a curve that never reached the threshold is known only to "
+        "need at least its last step (a number written 'or more'); longer runs would decide it.",
         f"- **{SMOKE_ONLY}**: the full runs are incomplete but the shortened (smoke) runs are complete; their numbers "
         "are shown, labelled, and never count as reproduced.",
-        f"- **{PROVISIONALLY_REPRODUCED}** / **{PROVISIONALLY_NOT}**: every curve of the claim has at least one "
+        f"- **{PROVISIONALLY_REPRODUCED}** / **{PROVISIONALLY_NOT}** / **{PROVISIONALLY_UNDECIDED}**: every curve of the claim has at least one "
         "complete full-length seed, but not all its seeds; the checks are judged on the seeds there are, and the "
         "missing runs are listed.",
         f"- **{NOT_YET_RUN}**: neither is complete; the missing full runs are listed. Numbers, if shown, come from "
@@ -496,7 +553,7 @@ def _markdown(results: list[tuple[Claim, Result]], figures: list[FigureStats]) -
             "",
         ]
         if r.checks:
-            out += ["Checks:", ""] + [f"- [{'x' if c.passed else ' '}] {c.rule}" for c in r.checks] + [""]
+            out += ["Checks:", ""] + [f"- [{MARKS[c.passed]}] {c.rule}" for c in r.checks] + [""]
         if r.measures:
             out += ["| measure | our number |", "|---|---|"]
             out += [f"| {_cell(m.name)} | {m.text()} |" for m in r.measures] + [""]
@@ -514,7 +571,7 @@ def _csv(results: list[tuple[Claim, Result]]) -> str:
     writer = csv.writer(handle, lineterminator="\n")
     writer.writerow(["claim", "verdict", "source", "kind", "name", "value", "ci_low", "ci_high", "passed"])
     for claim, r in results:
-        rows = [["check", c.rule, "", "", "", c.passed] for c in r.checks]
+        rows = [["check", c.rule, "", "", "", "undecided" if c.passed is None else c.passed] for c in r.checks]
         rows += [["measure", m.name, m.value, *(m.ci or ("", "")), ""] for m in r.measures]
         for row in rows or [["", "", "", "", "", ""]]:
             writer.writerow([claim.number, r.verdict, r.source, *row])

@@ -152,6 +152,59 @@ def test_missing_seeds_give_a_provisional_verdict_listing_them(reproduce: bool) 
     assert result.source == "full runs, incomplete: provisional" and result.measures
 
 
+@pytest.mark.parametrize(
+    ("a", "b", "strict", "expected"),
+    [
+        (report.Bound(2.0), 1.5, False, True),
+        (report.Bound(1.0), 1.5, False, False),
+        (report.Bound(1.5), 1.5, True, False),
+        (report.Bound(2.0, may_be_higher=True), 1.5, False, True),  # 2 or more >= 1.5: settled
+        (report.Bound(1.2, may_be_higher=True), 1.5, False, None),  # 1.2 or more: could be >= 1.5
+        (report.Bound(1.2, may_be_lower=True), 1.5, False, False),  # 1.2 or less: settled
+        (report.Bound(2.0, may_be_lower=True), 1.5, False, None),
+        (report.Bound(3.0, may_be_higher=True), report.Bound(2.0, may_be_higher=True), True, None),
+        (report.Bound(3.0, may_be_higher=True), report.Bound(2.0), True, True),
+        (report.Bound(1.0), report.Bound(2.0, may_be_higher=True), True, False),
+    ],
+)
+def test_bounds_settle_a_comparison_only_when_they_can(a, b, strict: bool, expected: bool | None) -> None:
+    assert report.at_least(a, b, strict=strict) is expected
+
+
+def test_ratio_bounds_and_within() -> None:
+    censored, reached = report.Bound(1_000_000.0, may_be_higher=True), report.Bound(400_000.0)
+    on_top, below = censored / reached, reached / censored
+    assert (on_top.value, on_top.may_be_lower, on_top.may_be_higher) == (2.5, False, True)
+    assert (below.value, below.may_be_lower, below.may_be_higher) == (0.4, True, False)
+    assert (censored / censored).text() == "1.00 (bound unknown)" and on_top.text() == "2.50 or more"
+    assert report.within(report.Bound(1.0), 2 / 3, 1.5) is True
+    assert report.within(on_top, 2 / 3, 1.5) is False  # 2.5 or more: above the range whatever it is
+    assert report.within(below, 2 / 3, 1.5) is False  # 0.4 or less
+    assert report.within(report.Bound(1.0, may_be_higher=True), 2 / 3, 1.5) is None
+
+
+def test_ratios_that_are_only_lower_bounds_leave_the_quadruped_comparison_undecided() -> None:
+    """IML-RO never reaches the threshold in either figure (as in our 1M-step runs): each ratio
+    IML-RO / INL is 'N or more', which passes >= 1.5 but cannot say which figure's is larger."""
+    def curve(c: RunConfig) -> list[float]:
+        top, tau = {"INL": (1000, 3), "INL-RO": (1000, 3), "IML-RO": (300, 12), "IML": (250, 5)}[c.method]
+        return ramp(rows(c), top, tau, seed=c.seed + 10 * len(c.method))
+
+    for figure in ("fig5", "fig6"):
+        write_curves(figure, curve)
+    result = report.judge(report.CLAIMS[2], {})
+    assert result.verdict == report.UNDECIDED, [(c.rule, c.passed) for c in result.checks]
+    ratios = [c for c in result.checks if ": steps ratio IML-RO / INL = " in c.rule]
+    assert [c.passed for c in ratios] == [True, True] and all(" or more >= 1.5" in c.rule for c in ratios)
+    (comparison,) = [c for c in result.checks if c.rule.startswith("quadruped gain larger")]
+    assert comparison.passed is None and comparison.rule.count(" or more") == 2
+    report.write_report()
+    md = (paths.figures_dir() / "REPORT.md").read_text()
+    assert f"- [?] {comparison.rule}" in md and "| 3 |" in md and "**undecided**" in md
+    rows_ = list(csv.DictReader((paths.figures_dir() / "REPORT.csv").open()))
+    assert {r["passed"] for r in rows_ if r["name"] == comparison.rule} == {"undecided"}
+
+
 def test_learned_step_needs_full_episodes_and_reward_above_baseline() -> None:
     t = np.arange(1.0, 7.0) * 100
     reward, length = np.array([5.0, 5, 20, 20, 20, 20]), np.array([100.0, 1000, 1000, 1000, 1000, 1000])
