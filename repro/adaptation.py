@@ -131,15 +131,29 @@ def range_folders(orphans_only: bool = False) -> list[Path]:
     return [out for out in folders if not any(src.parent.name != "fig12" for src in root.glob(f"*/{out.name}"))]
 
 
+def _wanted(config: RunConfig) -> dict:
+    """What a range folder's config.json records: a different one means the range is stale."""
+    return {"source_run": run_dir(config).name, "source_config": config.to_dict(), "settings": settings(config.smoke)}
+
+
+def _needs_evaluation(config: RunConfig) -> bool:
+    """The source run is finished and its ranges are not cached for the current settings."""
+    source, out = run_dir(config), output_dir(run_dir(config))
+    if run_state(source).state != "done":
+        return False
+    cached = (out / "range.csv").exists() and (out / CONFIG_FILE).exists()
+    return not (cached and read_json(out / CONFIG_FILE) == _wanted(config))
+
+
 def evaluate_run(config: RunConfig) -> Path | None:
     """Measure (or reuse) both ranges of one finished source run; None if it is not finished."""
     source = run_dir(config)
     if run_state(source).state != "done":
         return None
     out = output_dir(source)
-    wanted = {"source_run": source.name, "source_config": config.to_dict(), "settings": settings(config.smoke)}
-    if (out / "range.csv").exists() and (out / CONFIG_FILE).exists() and read_json(out / CONFIG_FILE) == wanted:
+    if not _needs_evaluation(config):
         return out
+    wanted = _wanted(config)
     from stable_baselines3 import PPO
 
     policy = PPO.load(source / POLICY_FILE, device="cpu")
@@ -157,15 +171,16 @@ def evaluate_run(config: RunConfig) -> Path | None:
     return out
 
 
-
 def evaluate_runs(configs: list[RunConfig], jobs: int) -> Iterator[tuple[RunConfig, Path | None]]:
     """evaluate_run for each config, `jobs` source runs at a time, yielded in the configs' order.
 
     Each evaluation is a few dozen serial episodes of one policy, so source runs are the
     parallelism: one spawned process per job, one torch thread each, like training runs. The
     workers are born with SIGINT ignored: Ctrl-C is the parent's, which kills them (a range is
-    written atomically at the end of its evaluation, so a killed one leaves nothing behind)."""
-    if jobs == 1 or len(configs) <= 1:
+    written atomically at the end of its evaluation, so a killed one leaves nothing behind).
+    Cached ranges and unfinished sources are answered here, without starting a process."""
+    work = [i for i, config in enumerate(configs) if _needs_evaluation(config)]
+    if jobs == 1 or len(work) <= 1:
         for config in configs:
             yield config, evaluate_run(config)
         return
@@ -173,14 +188,14 @@ def evaluate_runs(configs: list[RunConfig], jobs: int) -> Iterator[tuple[RunConf
 
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:  # spawn-context workers start on submit, inheriting the ignored SIGINT
-        pool = ProcessPoolExecutor(min(jobs, len(configs)), mp_context=multiprocessing.get_context("spawn"),
+        pool = ProcessPoolExecutor(min(jobs, len(work)), mp_context=multiprocessing.get_context("spawn"),
                                    initializer=single_torch_thread)
-        futures = [pool.submit(evaluate_run, config) for config in configs]
+        futures = {i: pool.submit(evaluate_run, configs[i]) for i in work}
     finally:
         signal.signal(signal.SIGINT, previous)
     try:
-        for config, future in zip(configs, futures):
-            yield config, future.result()
+        for i, config in enumerate(configs):
+            yield config, futures[i].result() if i in futures else evaluate_run(config)
     except BaseException:  # Ctrl-C, a failed evaluation, or the caller stopped early
         pool.shutdown(wait=False, cancel_futures=True)
         for worker in multiprocessing.active_children():
