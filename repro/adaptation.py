@@ -16,7 +16,6 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-import numpy as np
 
 from repro import paths
 from repro.cache import CONFIG_FILE, POLICY_FILE, atomic_write_json, atomic_write_text, csv_text, read_json, run_dir, run_state
@@ -47,23 +46,16 @@ class Episode:
 def evaluate(policy, config: RunConfig, knob: str, factor: float, steps: int) -> Episode:
     """One deterministic episode of `policy` with the feedforward knob scaled by `factor`."""
     from repro.env import InstructionEnv
+    from repro.evaluate import run_episode
 
     scale = {"period_scale": factor} if knob == "period" else {"amplitude_scale": factor}
     env = InstructionEnv(config.gait, method=config.method, k_b=config.k_b, reward=config.reward, max_steps=steps, **scale)
-    obs, _ = env.reset(seed=0)
-    total, length, fell = 0.0, 0, False
-    heading_speeds = []
-    while True:
-        action, _ = policy.predict(obs, deterministic=True)
-        obs, reward, terminated, truncated, info = env.step(action)
-        total += reward
-        length += 1
-        heading_speeds.append(info["v_heading"][0])
-        if terminated or truncated:
-            fell = terminated
-            break
-    env.close()
-    return Episode(knob, round(factor, 4), total, length, fell, float(np.mean(heading_speeds)))
+    try:
+        played = run_episode(env, lambda obs: policy.predict(obs, deterministic=True)[0], seed=0)
+    finally:
+        env.close()
+    return Episode(knob, round(factor, 4), played.episode_return, played.length, played.fell,
+                   played.mean_forward_speed_m_s)
 
 
 def adaptation_range(policy, config: RunConfig, knob: str, steps: int) -> tuple[float, float, list[Episode]]:

@@ -210,6 +210,17 @@ def _cmd_gait_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    evaluate = _lazy("repro.evaluate")
+    episodes = evaluate.evaluate(args.gait, args.policy, args.episodes, args.noise, args.max_steps)
+    what = (f"policy {args.policy}" if args.policy is not None else
+            "the untrained policy (INL, k_b 0.5)" if args.noise else "feedforward only (k_b = 0)")
+    actions = "exploration noise as in training" if args.noise else "deterministic actions"
+    print(f"{args.gait}: {what}, {actions}; reward terms: sum (mean per step)")
+    print(evaluate.table(episodes))
+    return 0
+
+
 def _cmd_render(args: argparse.Namespace) -> int:
     animation = "gif" if args.gif else "mp4" if args.mp4 else None
     for path in _lazy("repro.render").render(args.gait, args.policy, args.out, animation):
@@ -270,6 +281,16 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("name", metavar="NAME")
     p.add_argument("--out", type=Path, metavar="PATH", help="output file (default: under paper_figures/)")
     p.set_defaults(handler=_cmd_gait_show)
+
+    p = commands.add_parser("evaluate", help="replay a gait (feedforward only, or a policy): episode length, "
+                            "return and each reward term")
+    p.add_argument("gait", metavar="GAIT")
+    p.add_argument("--policy", type=Path, metavar="PATH", help="a policy.zip (default: feedforward only)")
+    p.add_argument("--episodes", type=_positive, default=1, metavar="N", help="episodes, reset seeds 0..N-1 "
+                   "(default: %(default)s)")
+    p.add_argument("--noise", action="store_true", help="actions drawn as training explores, not the mean")
+    p.add_argument("--max-steps", type=_positive, metavar="N", help="episode length limit (default: the env's 1000)")
+    p.set_defaults(handler=_cmd_evaluate)
 
     p = commands.add_parser("render", help="render a gait, driven by its feedforward or a trained policy")
     p.add_argument("gait", metavar="GAIT")

@@ -7,11 +7,9 @@ config.json (INL, k_b 0.5 if there is none). The filmstrip starts after the gait
 same settle as the hung-robot checks) and spans one cycle; the animation covers the whole run.
 """
 
-import json
 import shutil
 import subprocess
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pybullet as p
@@ -21,6 +19,7 @@ from repro.env import InstructionEnv
 from repro.errors import ReproError
 from repro.feedforward import load_gait
 from repro.gait_plot import settle_s
+from repro.policy import load_policy, run_settings
 from repro.robots import CONTROL_DT_S
 
 FRAME_W, FRAME_H = 320, 240
@@ -29,26 +28,6 @@ FILMSTRIP_FRAMES = 8
 ANIMATION_EVERY = 4  # control steps per animation frame: 25 frames per second of simulated time
 ANIMATION_CYCLES = 2
 ANIMATIONS = ("gif", "mp4")
-DEFAULT_RUN = {"method": "INL", "k_b": 0.5, "reward": None}
-
-
-def _run_settings(gait: str, policy: Path | None) -> dict[str, Any]:
-    """method/k_b/reward: from the policy's config.json when it has one, else the defaults."""
-    if policy is None:
-        return {"method": "INL", "k_b": 0.0, "reward": None}
-    if not policy.is_file():
-        raise ReproError(f"policy {policy}: file not found (expected a stable-baselines3 PPO .zip)")
-    config_path = policy.with_name("config.json")
-    if not config_path.is_file():
-        return dict(DEFAULT_RUN)
-    try:
-        config = json.loads(config_path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ReproError(f"{config_path}: not valid JSON: {exc}") from None
-    if config.get("gait", gait) != gait:
-        raise ReproError(f"{config_path}: key 'gait' = {config['gait']!r}: this policy was trained for another gait; "
-                         f"allowed here: '{gait}' (render that gait, or pass its policy)")
-    return {key: config.get(key, default) for key, default in DEFAULT_RUN.items()}
 
 
 def _ffmpeg() -> str:
@@ -118,7 +97,7 @@ def render(gait: str, policy: Path | None = None, out: Path | None = None, anima
         raise ReproError(f"animation = {animation!r}; allowed: {', '.join(ANIMATIONS)} (or none)")
     ffmpeg = _ffmpeg() if animation == "mp4" else None  # fail before simulating, not after
     gait_spec = load_gait(gait)
-    settings = _run_settings(gait, policy)
+    settings = run_settings(gait, policy)
     out = out or Path.cwd() / f"render_{gait}.png"
     out.parent.mkdir(parents=True, exist_ok=True)
     settle = int(round(settle_s(gait_spec) / CONTROL_DT_S))
@@ -128,17 +107,8 @@ def render(gait: str, policy: Path | None = None, out: Path | None = None, anima
 
     env = InstructionEnv(gait, method=settings["method"], k_b=settings["k_b"], reward=settings["reward"],
                          max_steps=n_steps + 1)
-    model = None
-    if policy is not None:
-        from stable_baselines3 import PPO  # local: feedforward-only renders need no torch
-
-        model = PPO.load(policy, device="cpu")
-        if model.observation_space.shape != env.observation_space.shape:
-            env.close()
-            raise ReproError(f"policy {policy}: observes {model.observation_space.shape} values but method "
-                             f"'{settings['method']}' on '{gait}' gives {env.observation_space.shape}; "
-                             "check the method in config.json beside it")
     try:
+        model = None if policy is None else load_policy(policy, env, settings["method"])
         camera = _Camera(env)
         obs, _ = env.reset(seed=0)
         zero = np.zeros(env.action_space.shape)

@@ -1,0 +1,93 @@
+"""`repro evaluate`: what one episode of a gait earns, term by term, with or without a policy.
+
+The training curves say how the return moved; this says why. It replays a gait (its feedforward
+alone, or a trained policy.zip with the method and k_b of its run) and prints each episode's
+length, whether it fell, its return split into the reward terms, and the distance walked.
+`noise` draws actions as training explores (the policy's own Gaussian; without a policy, the
+untrained policy's: INL at k_b 0.5, feedback of mean 0 and the initial std of
+repro/data/ppo.toml), which shows whether the
+per-step reward under exploration is negative, so that a shorter episode pays more.
+"""
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from repro.env import InstructionEnv
+from repro.policy import DEFAULT_RUN, load_policy, run_settings
+
+UNTRAINED = DEFAULT_RUN  # --noise without a policy: INL at k_b 0.5, as every INL run starts
+
+
+@dataclass(frozen=True)
+class Episode:
+    length: int
+    fell: bool  # terminated (pitch or roll beyond 10 degrees), not truncated at max_steps
+    episode_return: float
+    terms: dict[str, float]  # the return split into the reward terms (their sums over the episode)
+    mean_forward_speed_m_s: float  # along the gait's heading
+    distance_m: float  # base displacement along x from the start
+    mean_abs_rpy_deg: tuple[float, float, float]  # |roll|, |pitch|, |yaw| averaged over the steps: the balance term's parts
+
+
+def run_episode(env: InstructionEnv, act: Callable[[np.ndarray], np.ndarray], seed: int = 0) -> Episode:
+    """One episode of `env` from reset(seed) with actions act(observation)."""
+    obs, info = env.reset(seed=seed)
+    start_x = float(info["base_pos"][0])
+    total, length, terms, speeds, tilts = 0.0, 0, {}, [], []
+    while True:
+        obs, reward, terminated, truncated, info = env.step(act(obs))
+        total += reward
+        length += 1
+        for name, value in info.items():
+            if name.startswith("r_"):
+                terms[name[2:]] = terms.get(name[2:], 0.0) + float(value)
+        speeds.append(info["v_heading"][0])
+        tilts.append(np.abs(info["rpy_deg"]))
+        if terminated or truncated:
+            break
+    roll, pitch, yaw = (float(v) for v in np.mean(tilts, axis=0))
+    return Episode(length, bool(terminated), total, terms, float(np.mean(speeds)),
+                   float(info["base_pos"][0]) - start_x, (roll, pitch, yaw))
+
+
+def evaluate(gait: str, policy: Path | None = None, episodes: int = 1, noise: bool = False,
+             max_steps: int | None = None) -> list[Episode]:
+    """`episodes` episodes (reset seeds 0, 1, ...) of the gait, deterministic unless `noise`."""
+    settings = run_settings(gait, policy) if policy is not None or not noise else dict(UNTRAINED)
+    env = InstructionEnv(gait, method=settings["method"], k_b=settings["k_b"], reward=settings["reward"],
+                         **({"max_steps": max_steps} if max_steps else {}))
+    try:
+        if policy is not None:
+            model = load_policy(policy, env, settings["method"])
+            model.set_random_seed(0)
+
+            def act(obs: np.ndarray) -> np.ndarray:
+                return model.predict(obs, deterministic=not noise)[0]
+        elif noise:
+            from repro.spec import load_ppo_defaults
+
+            std, rng = float(np.exp(load_ppo_defaults()["log_std_init"])), np.random.default_rng(0)
+
+            def act(obs: np.ndarray) -> np.ndarray:
+                return rng.normal(0.0, std, env.action_space.shape)
+        else:
+            def act(obs: np.ndarray) -> np.ndarray:
+                return np.zeros(env.action_space.shape)
+        return [run_episode(env, act, seed=seed) for seed in range(episodes)]
+    finally:
+        env.close()
+
+
+def table(episodes: list[Episode]) -> str:
+    """Episodes as aligned text: one row each, the reward terms as columns (sum, and per step)."""
+    names = sorted({name for e in episodes for name in e.terms})
+    header = ["episode", "length", "fell", "return", *names, "distance_m", "speed_m_s", "|roll| |pitch| |yaw| deg"]
+    rows = [[str(i), str(e.length), "yes" if e.fell else "no", f"{e.episode_return:.1f}",
+             *(f"{e.terms.get(n, 0.0):.1f} ({e.terms.get(n, 0.0) / e.length:+.3f}/step)" for n in names),
+             f"{e.distance_m:.2f}", f"{e.mean_forward_speed_m_s:.3f}",
+             " ".join(f"{a:.1f}" for a in e.mean_abs_rpy_deg)] for i, e in enumerate(episodes)]
+    widths = [max(len(r[c]) for r in [header, *rows]) for c in range(len(header))]
+    return "\n".join("  ".join(cell.rjust(w) for cell, w in zip(r, widths)) for r in [header, *rows])

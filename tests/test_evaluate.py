@@ -1,0 +1,66 @@
+"""`repro evaluate`: episode length, return and reward terms of a replayed gait, through the CLI."""
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from repro.env import InstructionEnv
+from repro.errors import ReproError
+from repro.evaluate import evaluate, run_episode
+from repro.policy import run_settings
+
+
+def test_an_episode_is_its_reward_terms_summed() -> None:
+    env = InstructionEnv("biped_walk", method="INL", k_b=0.0, max_steps=150)
+    episode = run_episode(env, lambda obs: np.zeros(env.action_space.shape))
+    assert (episode.length, episode.fell) == (150, False)  # the walk feedforward alone stands for 150 steps
+    assert set(episode.terms) == {"alive", "balance", "velocity_walk"}  # Table I row 2
+    assert episode.terms["alive"] == 150.0  # +1 per step not fallen
+    assert episode.episode_return == pytest.approx(sum(episode.terms.values()), abs=1e-9)
+    assert episode.terms["balance"] < 0 and all(0 <= a < 10 for a in episode.mean_abs_rpy_deg[:2])
+
+
+def test_noise_explores_like_the_untrained_policy_and_is_seeded() -> None:
+    quiet = evaluate("a1_trot", max_steps=200)[0]
+    noisy = evaluate("a1_trot", noise=True, max_steps=200, episodes=2)
+    assert noisy[0].episode_return != quiet.episode_return, "without a policy, --noise must explore (k_b 0.5)"
+    assert noisy[0] != noisy[1], "episodes 0 and 1 draw different noise"
+    assert evaluate("a1_trot", noise=True, max_steps=200, episodes=2) == noisy, "seeded: the same numbers again"
+
+
+def test_run_settings_come_from_the_run_folder_config(tmp_path: Path) -> None:
+    policy = tmp_path / "policy.zip"
+    policy.write_bytes(b"")
+    assert run_settings("biped_walk", policy) == {"method": "INL", "k_b": 0.5, "reward": None}  # no config.json
+    (tmp_path / "config.json").write_text(json.dumps({"key": "k", "config": {
+        "gait": "biped_walk", "method": "IML", "k_b": 1.0, "reward": "walk", "seed": 2}}))
+    assert run_settings("biped_walk", policy) == {"method": "IML", "k_b": 1.0, "reward": "walk"}
+    (tmp_path / "config.json").write_text(json.dumps({"method": "IML"}))
+    with pytest.raises(ReproError, match="key 'config' is missing or not a table"):
+        run_settings("biped_walk", policy)
+
+
+def test_cli_prints_one_row_per_episode(repro) -> None:
+    done = repro("evaluate", "biped_walk", "--max-steps", "120", "--episodes", "2")
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0] == "biped_walk: feedforward only (k_b = 0), deterministic actions; reward terms: sum (mean per step)"
+    assert lines[1].split()[:7] == ["episode", "length", "fell", "return", "alive", "balance", "velocity_walk"]
+    rows = [line.split() for line in lines[2:]]
+    assert [r[:3] for r in rows] == [["0", "120", "no"], ["1", "120", "no"]]
+    assert rows[0][4:6] == ["120.0", "(+1.000/step)"]
+    sums = [float(x) for x in re.findall(r"(-?\d+\.\d) \(", lines[2])]
+    assert float(rows[0][3]) == pytest.approx(sum(sums), abs=0.2)  # return = its terms (each rounded to 0.1)
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["evaluate", "biped_wlak"], "unknown gait 'biped_wlak' (did you mean 'biped_walk'?)"),
+    (["evaluate", "biped_walk", "--policy", "nothing.zip"], "nothing.zip: file not found"),
+    (["evaluate", "biped_walk", "--episodes", "0"], "argument --episodes: must be a whole number >= 1"),
+])
+def test_cli_bad_input_exits_2_without_a_traceback(args: list[str], message: str, repro) -> None:
+    done = repro(*args)
+    assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr
