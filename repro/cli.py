@@ -212,10 +212,11 @@ def _cmd_gait_show(args: argparse.Namespace) -> int:
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     evaluate = _lazy("repro.evaluate")
-    episodes = evaluate.evaluate(args.gait, args.policy, args.episodes, args.noise, args.max_steps)
+    episodes = evaluate.evaluate(args.gait, args.policy, args.episodes, args.noise, args.max_steps, args.std)
     what = (f"policy {args.policy}" if args.policy is not None else
             "the untrained policy (INL, k_b 0.5)" if args.noise else "feedforward only (k_b = 0)")
-    actions = "exploration noise as in training" if args.noise else "deterministic actions"
+    actions = ("deterministic actions" if not args.noise else
+               f"exploration noise of std {args.std:g}" if args.std is not None else "exploration noise as in training")
     print(f"{args.gait}: {what}, {actions}; reward terms: sum (mean per step)")
     print(evaluate.table(episodes))
     return 0
@@ -289,6 +290,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=_positive, default=1, metavar="N", help="episodes, reset seeds 0..N-1 "
                    "(default: %(default)s)")
     p.add_argument("--noise", action="store_true", help="actions drawn as training explores, not the mean")
+    p.add_argument("--std", type=float, metavar="S", help="with --noise and no --policy: the exploration std "
+                   "(default: the initial std of repro/data/ppo.toml)")
     p.add_argument("--max-steps", type=_positive, metavar="N", help="episode length limit (default: the env's 1000)")
     p.set_defaults(handler=_cmd_evaluate)
 

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from repro.env import InstructionEnv
+from repro.errors import ReproError
 from repro.policy import DEFAULT_RUN, load_policy, run_settings
 
 UNTRAINED = DEFAULT_RUN  # --noise without a policy: INL at k_b 0.5, as every INL run starts
@@ -54,8 +55,12 @@ def run_episode(env: InstructionEnv, act: Callable[[np.ndarray], np.ndarray], se
 
 
 def evaluate(gait: str, policy: Path | None = None, episodes: int = 1, noise: bool = False,
-             max_steps: int | None = None) -> list[Episode]:
-    """`episodes` episodes (reset seeds 0, 1, ...) of the gait, deterministic unless `noise`."""
+             max_steps: int | None = None, std: float | None = None) -> list[Episode]:
+    """`episodes` episodes (reset seeds 0, 1, ...) of the gait, deterministic unless `noise`;
+    `std` sets the untrained policy's exploration std (default: the initial std of ppo.toml)."""
+    if std is not None and (policy is not None or not noise):
+        raise ReproError(f"--std {std:g} is the untrained policy's exploration noise: it needs --noise and no --policy "
+                         "(a trained policy explores with its own std)")
     settings = run_settings(gait, policy) if policy is not None or not noise else dict(UNTRAINED)
     env = InstructionEnv(gait, method=settings["method"], k_b=settings["k_b"], reward=settings["reward"],
                          **({"max_steps": max_steps} if max_steps else {}))
@@ -69,7 +74,8 @@ def evaluate(gait: str, policy: Path | None = None, episodes: int = 1, noise: bo
         elif noise:
             from repro.spec import load_ppo_defaults
 
-            std, rng = float(np.exp(load_ppo_defaults()["log_std_init"])), np.random.default_rng(0)
+            std = float(np.exp(load_ppo_defaults()["log_std_init"])) if std is None else std
+            rng = np.random.default_rng(0)
 
             def act(obs: np.ndarray) -> np.ndarray:
                 return rng.normal(0.0, std, env.action_space.shape)

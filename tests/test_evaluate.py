@@ -1,6 +1,7 @@
 """`repro evaluate`: episode length, return and reward terms of a replayed gait, through the CLI."""
 
 import json
+import math
 import re
 from pathlib import Path
 
@@ -11,6 +12,7 @@ from repro.env import InstructionEnv
 from repro.errors import ReproError
 from repro.evaluate import evaluate, run_episode
 from repro.policy import run_settings
+from repro.spec import load_ppo_defaults
 
 
 def test_an_episode_is_its_reward_terms_summed() -> None:
@@ -29,6 +31,9 @@ def test_noise_explores_like_the_untrained_policy_and_is_seeded() -> None:
     assert noisy[0].episode_return != quiet.episode_return, "without a policy, --noise must explore (k_b 0.5)"
     assert noisy[0] != noisy[1], "episodes 0 and 1 draw different noise"
     assert evaluate("a1_trot", noise=True, max_steps=200, episodes=2) == noisy, "seeded: the same numbers again"
+    ppo_std = math.exp(load_ppo_defaults()["log_std_init"])  # 0.2
+    assert evaluate("a1_trot", noise=True, max_steps=200, std=ppo_std) == noisy[:1], "the default std is ppo.toml's"
+    assert evaluate("a1_trot", noise=True, max_steps=200, std=0.0) == [quiet], "std 0: the feedforward again"
 
 
 def test_run_settings_come_from_the_run_folder_config(tmp_path: Path) -> None:
@@ -60,6 +65,7 @@ def test_cli_prints_one_row_per_episode(repro) -> None:
     (["evaluate", "biped_wlak"], "unknown gait 'biped_wlak' (did you mean 'biped_walk'?)"),
     (["evaluate", "biped_walk", "--policy", "nothing.zip"], "nothing.zip: file not found"),
     (["evaluate", "biped_walk", "--episodes", "0"], "argument --episodes: must be a whole number >= 1"),
+    (["evaluate", "biped_walk", "--std", "0.05"], "--std 0.05 is the untrained policy's exploration noise: it needs --noise"),
 ])
 def test_cli_bad_input_exits_2_without_a_traceback(args: list[str], message: str, repro) -> None:
     done = repro(*args)
