@@ -16,7 +16,6 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-
 from repro import paths
 from repro.cache import CONFIG_FILE, POLICY_FILE, atomic_write_json, atomic_write_text, csv_text, read_json, run_dir, run_state
 from repro.spec import RunConfig
@@ -128,13 +127,16 @@ def _wanted(config: RunConfig) -> dict:
     return {"source_run": run_dir(config).name, "source_config": config.to_dict(), "settings": settings(config.smoke)}
 
 
+def _cached(config: RunConfig) -> bool:
+    """Its ranges are on disk, measured for this source run and the current settings."""
+    out = output_dir(run_dir(config))
+    on_disk = (out / "range.csv").exists() and (out / CONFIG_FILE).exists()
+    return on_disk and read_json(out / CONFIG_FILE) == _wanted(config)
+
+
 def _needs_evaluation(config: RunConfig) -> bool:
     """The source run is finished and its ranges are not cached for the current settings."""
-    source, out = run_dir(config), output_dir(run_dir(config))
-    if run_state(source).state != "done":
-        return False
-    cached = (out / "range.csv").exists() and (out / CONFIG_FILE).exists()
-    return not (cached and read_json(out / CONFIG_FILE) == _wanted(config))
+    return run_state(run_dir(config)).state == "done" and not _cached(config)
 
 
 def evaluate_run(config: RunConfig) -> Path | None:
@@ -143,7 +145,7 @@ def evaluate_run(config: RunConfig) -> Path | None:
     if run_state(source).state != "done":
         return None
     out = output_dir(source)
-    if not _needs_evaluation(config):
+    if _cached(config):
         return out
     wanted = _wanted(config)
     from stable_baselines3 import PPO
