@@ -222,6 +222,16 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_probe(args: argparse.Namespace) -> int:
+    probe = _lazy("repro.probe")
+    result = probe.probe(probe.find_run(args.figure, args.run, args.smoke))
+    print(f"{result.config.figure}/{result.config.name}: the first PPO update, after each Adam step "
+          f"(change, KL and clip measured on the whole first rollout)")
+    print(probe.table(result))
+    print(f"wrote {probe.write(result)}")
+    return 0
+
+
 def _cmd_render(args: argparse.Namespace) -> int:
     animation = "gif" if args.gif else "mp4" if args.mp4 else None
     for path in _lazy("repro.render").render(args.gait, args.policy, args.out, animation):
@@ -294,6 +304,13 @@ def _parser() -> argparse.ArgumentParser:
                    "(default: the initial std of repro/data/ppo.toml)")
     p.add_argument("--max-steps", type=_positive, metavar="N", help="episode length limit (default: the env's 1000)")
     p.set_defaults(handler=_cmd_evaluate)
+
+    p = commands.add_parser("probe", help="a run's first PPO update, step by step: how far each Adam step moves "
+                            "the policy (mean action, KL, samples outside the clip range) and the gradient norms")
+    p.add_argument("figure", metavar="FIG", help="figure name or path of a spec file")
+    p.add_argument("run", metavar="RUN", help="a run of that figure, as `repro list` names it (INL_kb0.5_biped_jump_s0)")
+    p.add_argument("--smoke", action="store_true", help="a run of the spec's [smoke] version")
+    p.set_defaults(handler=_cmd_probe)
 
     p = commands.add_parser("render", help="render a gait, driven by its feedforward or a trained policy")
     p.add_argument("gait", metavar="GAIT")

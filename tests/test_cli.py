@@ -40,7 +40,7 @@ n_envs = 1  # as in the experiments' smoke blocks: every rollout ends an episode
 
 @pytest.mark.parametrize(
     "command", [[], ["list"], ["run"], ["status"], ["clean"], ["plot"], ["report"], ["bench"], ["gait"],
-                ["gait", "list"], ["gait", "show"], ["render"], ["evaluate"]],
+                ["gait", "list"], ["gait", "show"], ["render"], ["evaluate"], ["probe"]],
 )
 def test_help_everywhere(command: list[str], repro) -> None:
     result = repro(*command, "--help")
