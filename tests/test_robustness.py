@@ -522,18 +522,21 @@ def killed_at_first_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> tupl
     ("damage", "said", "resumed"),
     [
         (lambda f: (f / CURVE_FILE).write_text((f / CURVE_FILE).read_text() + "2048,-3.2,0."),
-         "rolled back curve.csv: dropped its torn last line '2048,-3.2,0.', kept its 1 complete row(s); "
-         "resumed from checkpoint at 1024 steps", BUFFER),
+         ("curve.csv: dropped its torn last line '2048,-3.2,0.', kept its 1 complete row(s); ",
+          "; resumed from checkpoint at 1024 steps"), BUFFER),
         (lambda f: (f / CKPT_DIR / f"model_{BUFFER}.zip").write_bytes(b"PK\x03\x04"),
-         "removed the checkpoint, so the run restarts from 0 steps; no checkpoint: discarded 1 curve rows", 0),
+         ("removed the checkpoint, so the run restarts from 0 steps; no checkpoint: discarded 1 curve rows",), 0),
     ],
     ids=["torn curve line", "cut-off checkpoint"],
 )
 @pytest.mark.parametrize("backend", ["local", "ray"])
-def test_repro_run_rolls_back_torn_files_says_so_and_records_it(damage, said: str, resumed: int, backend: str,
+def test_repro_run_rolls_back_torn_files_says_so_and_records_it(damage, said: tuple[str, ...], resumed: int, backend: str,
                                                                 tmp_path: Path, killed_at_first_checkpoint,
                                                                 repro) -> None:
-    """The Ray driver rolls back the real folder as the local launcher does, before it ships it."""
+    """The Ray driver rolls back the real folder as the local launcher does, before it ships it.
+
+    The kill may also have cut off a write (a temp file, whose removal is noted first), so the
+    notes are checked piece by piece."""
     if backend == "ray":
         pytest.importorskip("ray", reason="Ray is not installed (pip install -e '.[ray]')")
     spec, results = killed_at_first_checkpoint
@@ -544,7 +547,7 @@ def test_repro_run_rolls_back_torn_files_says_so_and_records_it(damage, said: st
     assert "corrupt" in repro("status").stdout
     result = repro("run", str(spec), "--smoke", "--jobs", "1", "--backend", backend)
     assert result.returncode == 0, result.stdout + result.stderr
-    assert said in result.stdout
+    assert "rolled back " in result.stdout and all(piece in result.stdout for piece in said), result.stdout
     assert _steps(folder) == [BUFFER, 2 * BUFFER] and run_state(folder).state == "done"
     if resumed:
         assert read_curve(folder / CURVE_FILE)[0] == first_row, "the complete rows are kept"
