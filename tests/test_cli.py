@@ -19,23 +19,8 @@ from repro.cache import run_dir
 from repro.paths import ROOT
 from repro.spec import expand, load_spec
 
-SPEC = """\
-title = "one biped stepping run"
-kind = "curves"
-robot = "biped"
-gaits = ["biped_stepping"]
-methods = ["INL"]
-k_b = [0.5]
-steps = 1_000_000
+from conftest import SPEC
 
-[smoke]
-steps = {steps}
-
-[smoke.ppo]
-buffer_size = 1024
-batch_size = 256
-n_envs = 1  # as in the experiments' smoke blocks: every rollout ends an episode, no NaN curve rows
-"""
 
 
 @pytest.mark.parametrize(

@@ -12,23 +12,9 @@ from stable_baselines3 import PPO
 from repro.cache import read_curve
 from repro.probe import COLUMNS, find_run, kl_estimate, probe
 
-SPEC = """\
-title = "one biped stepping run, one PPO iteration"
-kind = "curves"
-robot = "biped"
-gaits = ["biped_stepping"]
-methods = ["INL"]
-k_b = [0.5]
-steps = 1_000_000
+from conftest import SPEC as ONE_RUN_SPEC
 
-[smoke]
-steps = 1024  # one rollout and one update
-
-[smoke.ppo]
-buffer_size = 1024
-batch_size = 256
-n_envs = 1
-"""
+SPEC = ONE_RUN_SPEC.format(steps=1024)  # one rollout and one update
 RUN = "INL_kb0.5_biped_stepping_s0_smoke"
 
 
