@@ -48,12 +48,18 @@ _PPO_RANGES: dict[str, tuple[float | None, float | None]] = {
     "gae_lambda": (0.0, 1.0),
     "ent_coef": (0.0, None),
     "vf_coef": (0.0, None),
+    "adam_eps": (1e-12, 1.0),
+    "action_mean_scale": (1e-3, 1e3),
 }
 # Values repro/train.py can build (it may import this table so that the two never disagree).
 PPO_CHOICES: dict[str, tuple[Any, ...]] = {
     "lr_schedule": ("constant", "linear"),
     "activation": ("tanh", "relu", "silu", "elu"),
     "normalize_observations": (False,),  # observations are SI units; normalising is not implemented
+    "ratio": ("joint", "per_dim"),
+    "value_loss": ("mse", "clipped_max"),
+    "entropy": ("sum", "mean"),
+    "advantage_norm": ("minibatch", "buffer"),
 }
 
 

@@ -8,6 +8,7 @@ atomically so that the gap between two never exceeds `checkpoint_every` steps; a
 curve.csv back to its checkpoint and continues the same curve.
 """
 
+import copy
 import io
 import json
 import math
@@ -20,7 +21,10 @@ import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.utils import explained_variance
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+from torch.nn import functional as F
 
 from repro.cache import (
     CURVE_COLUMNS,
@@ -40,6 +44,53 @@ class TrainingDiverged(ReproError):
     """Non-finite network weights or losses: the run stops and says so in its metadata."""
 
 
+def clipped_surrogate_loss(advantages: torch.Tensor, ratio: torch.Tensor, clip_range: float) -> torch.Tensor:
+    """PPO's policy loss, -mean(min(A r, A clip(r, 1 - eps, 1 + eps))), over every ratio given:
+    one per sample (joint) or one per sample and action dimension (per_dim, A broadcast)."""
+    return -torch.min(advantages * ratio, advantages * torch.clamp(ratio, 1 - clip_range, 1 + clip_range)).mean()
+
+
+def clipped_max_value_loss(values: torch.Tensor, old_values: torch.Tensor, returns: torch.Tensor,
+                           clip_range: float) -> torch.Tensor:
+    """ML-Agents' critic loss: the larger of the new value's squared error and that of the old value
+    moved towards the new by at most clip_range, so a value stops learning once it has moved that far."""
+    moved = old_values + torch.clamp(values - old_values, -clip_range, clip_range)
+    return torch.max((returns - values) ** 2, (returns - moved) ** 2).mean()
+
+
+class Scale(torch.nn.Module):
+    """Multiply by a constant: the last layer of a scaled actor mean."""
+
+    def __init__(self, factor: float) -> None:
+        super().__init__()
+        self.factor = factor
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x * self.factor
+
+
+class InstructionPolicy(ActorCriticPolicy):
+    """SB3's MlpPolicy, with the actor's mean output multiplied by `action_mean_scale`.
+
+    ML-Agents (the paper's trainer) draws u ~ N(mu, sigma) and sends clamp(u, -3, 3) / 3: a Gaussian
+    of mean mu/3 and std sigma/3 clipped to [-1, 1], which is this policy with action_mean_scale 1/3
+    and log_std_init ln(1/3). The scale sets how far one optimizer step moves the action relative to
+    the std (docs/findings.md); at 1 the network is MlpPolicy's, layer for layer.
+    """
+
+    def __init__(self, *args: Any, action_mean_scale: float = 1.0, **kwargs: Any) -> None:
+        self.action_mean_scale = action_mean_scale
+        super().__init__(*args, **kwargs)
+
+    def _build(self, lr_schedule: Any) -> None:
+        super()._build(lr_schedule)
+        if self.action_mean_scale != 1.0:  # same parameters, so the optimizer built above still holds them
+            self.action_net = torch.nn.Sequential(self.action_net, Scale(self.action_mean_scale))
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        return {**super()._get_constructor_parameters(), "action_mean_scale": self.action_mean_scale}
+
+
 class InstructionPPO(PPO):
     """SB3's PPO with a rollout loop of our own: the same samples, less work per policy call.
 
@@ -47,10 +98,14 @@ class InstructionPPO(PPO):
     infos on every step; here the action is drawn from the actor's mean and std directly (the same
     draw from torch's generator and the same arithmetic as Normal.rsample/log_prob, so the buffer is
     bit-identical: tests/test_train.py), envs are stepped in place and episodes tallied without
-    Monitor. The update (`train`), the buffer, GAE and saving are SB3's, untouched.
+    Monitor. The update (`train`) is SB3's, written out so that ML-Agents' variants can be chosen
+    (`ratio`, `value_loss`, `entropy`, `advantage_norm`: repro/data/ppo.toml); the buffer, GAE and
+    saving are SB3's.
     """
 
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
+    def __init__(self, *args: Any, ratio: str = "joint", value_loss: str = "mse", entropy: str = "sum",
+                 advantage_norm: str = "minibatch", **kwargs: Any) -> None:
+        self.ratio, self.value_loss, self.entropy, self.advantage_norm = ratio, value_loss, entropy, advantage_norm
         super().__init__(*args, **kwargs)
         self.episodes: list[tuple[float, int, bool]] = []  # (return, length, failed), drained by the curve
         self.episode_returns: np.ndarray | None = None  # per env, of the episode under way
@@ -72,7 +127,7 @@ class InstructionPPO(PPO):
             self.episode_returns, self.episode_lengths = np.zeros(len(envs)), np.zeros(len(envs), dtype=int)
         low, high = self.action_space.low, self.action_space.high
         log_sqrt_2pi = math.log(math.sqrt(2 * math.pi))
-        with torch.no_grad():
+        with torch.inference_mode():
             std = policy.log_std.exp()
             log_std, var = std.log(), std**2  # as Normal(mean, std) computes them
             for _ in range(n_rollout_steps):
@@ -107,6 +162,82 @@ class InstructionPPO(PPO):
         callback.on_rollout_end()
         return True
 
+    def train(self) -> None:
+        """One PPO update: n_epochs passes over the rollout in minibatches, one Adam step each.
+
+        With the default settings this is SB3's PPO.train step for step (bit-identical:
+        tests/test_train.py). The variants are ML-Agents' PPO, the trainer the paper used:
+        - ratio "per_dim": one probability ratio per action dimension, each clipped on its own
+          (ML-Agents keeps per-dimension log-probabilities); "joint": the ratio of the whole action;
+        - value_loss "clipped_max": max of the squared errors of the new value and of the old value
+          moved by at most clip_range; "mse": the plain squared error;
+        - entropy "mean": the entropy averaged over action dimensions; "sum": summed (SB3);
+        - advantage_norm "buffer": advantages normalised once over the whole rollout; "minibatch":
+          per minibatch (SB3).
+        """
+        policy = self.policy
+        policy.set_training_mode(True)
+        self._update_learning_rate(policy.optimizer)
+        clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
+        if self.ratio == "per_dim":  # a frozen copy of the actor that drew the actions, for their per-dimension log-probs
+            old_actor = torch.nn.Sequential(copy.deepcopy(policy.mlp_extractor.policy_net), copy.deepcopy(policy.action_net))
+            old_std = policy.log_std.detach().exp()
+        if self.advantage_norm == "buffer":
+            advantages = self.rollout_buffer.advantages
+            self.rollout_buffer.advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-10)
+        entropy_losses, pg_losses, value_losses, clip_fractions = [], [], [], []
+        for _ in range(self.n_epochs):
+            approx_kl_divs = []
+            for batch in self.rollout_buffer.get(self.batch_size):
+                latent_pi, latent_vf = policy.mlp_extractor(policy.extract_features(batch.observations))
+                distribution = policy._get_action_dist_from_latent(latent_pi)
+                values = policy.value_net(latent_vf).flatten()
+                if self.ratio == "joint":
+                    log_prob, old_log_prob = distribution.log_prob(batch.actions), batch.old_log_prob
+                else:
+                    log_prob = distribution.distribution.log_prob(batch.actions)  # Normal's, per dimension
+                    with torch.no_grad():
+                        old_mean = old_actor(policy.extract_features(batch.observations))
+                        old_log_prob = torch.distributions.Normal(old_mean, torch.ones_like(old_mean) * old_std).log_prob(batch.actions)
+                entropy = distribution.entropy()
+                if self.entropy == "mean":
+                    entropy = entropy / batch.actions.shape[1]
+                advantages = batch.advantages
+                if self.advantage_norm == "minibatch" and len(advantages) > 1:
+                    advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+                if self.ratio == "per_dim":
+                    advantages = advantages.unsqueeze(1)  # one advantage for every dimension's ratio
+                ratio = torch.exp(log_prob - old_log_prob)
+                policy_loss = clipped_surrogate_loss(advantages, ratio, clip_range)
+                if self.value_loss == "clipped_max":
+                    value_loss = clipped_max_value_loss(values, batch.old_values, batch.returns, clip_range)
+                else:
+                    value_loss = F.mse_loss(batch.returns, values)
+                entropy_loss = -torch.mean(entropy)
+                loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
+                pg_losses.append(policy_loss.item())
+                clip_fractions.append(torch.mean((torch.abs(ratio - 1) > clip_range).float()).item())
+                value_losses.append(value_loss.item())
+                entropy_losses.append(entropy_loss.item())
+                with torch.no_grad():
+                    log_ratio = log_prob - old_log_prob
+                    approx_kl_divs.append(torch.mean((torch.exp(log_ratio) - 1) - log_ratio).cpu().numpy())
+                policy.optimizer.zero_grad()
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(policy.parameters(), self.max_grad_norm)
+                policy.optimizer.step()
+            self._n_updates += 1
+        for name, value in (
+            ("entropy_loss", np.mean(entropy_losses)), ("policy_gradient_loss", np.mean(pg_losses)),
+            ("value_loss", np.mean(value_losses)), ("approx_kl", np.mean(approx_kl_divs)),
+            ("clip_fraction", np.mean(clip_fractions)), ("loss", loss.item()),
+            ("explained_variance", explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())),
+            ("std", torch.exp(policy.log_std).mean().item()),
+        ):
+            self.logger.record(f"train/{name}", value)
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/clip_range", clip_range)
+
     def _end_episode(self, i: int, failed: bool) -> None:
         """Record env i's finished episode (for the curve and SB3's tensorboard log) and restart its tally."""
         ret, length = float(self.episode_returns[i]), int(self.episode_lengths[i])
@@ -133,7 +264,7 @@ def build_model(config: Any, env: DummyVecEnv, tb_dir: Path) -> InstructionPPO:
     lr = float(ppo["learning_rate"])
     schedule = (lambda remaining: lr * remaining) if ppo["lr_schedule"] == "linear" else lr
     return InstructionPPO(
-        "MlpPolicy",
+        InstructionPolicy,
         env,
         learning_rate=schedule,
         n_steps=int(ppo["buffer_size"]) // n_envs,
@@ -145,10 +276,16 @@ def build_model(config: Any, env: DummyVecEnv, tb_dir: Path) -> InstructionPPO:
         ent_coef=float(ppo["ent_coef"]),
         vf_coef=float(ppo["vf_coef"]),
         max_grad_norm=float(ppo["max_grad_norm"]),
+        ratio=ppo["ratio"],
+        value_loss=ppo["value_loss"],
+        entropy=ppo["entropy"],
+        advantage_norm=ppo["advantage_norm"],
         policy_kwargs={
             "net_arch": {"pi": list(ppo["actor_hidden"]), "vf": list(ppo["critic_hidden"])},
             "activation_fn": ACTIVATIONS[ppo["activation"]],
             "log_std_init": float(ppo["log_std_init"]),
+            "action_mean_scale": float(ppo["action_mean_scale"]),
+            "optimizer_kwargs": {"eps": float(ppo["adam_eps"])},
         },
         tensorboard_log=str(tb_dir),
         seed=int(config.seed),

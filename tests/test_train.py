@@ -54,10 +54,11 @@ def test_final_policy_loads_predicts_and_is_small(tmp_path: Path, smoke_config) 
     env.close()
 
 
-def test_our_rollout_loop_collects_exactly_what_sb3s_does(tmp_path: Path, smoke_config, monkeypatch) -> None:
-    """InstructionPPO's rollout against SB3's own collect_rollouts (with Monitor-wrapped envs), same
-    seed, two PPO iterations over falls, time-limit truncations (value bootstrap) and auto-resets:
-    the buffer, GAE returns, the updated weights and the episode stats are identical."""
+def test_our_rollout_loop_and_update_do_exactly_what_sb3s_do(tmp_path: Path, smoke_config, monkeypatch) -> None:
+    """InstructionPPO's rollout and update against SB3's own collect_rollouts (with Monitor-wrapped
+    envs) and PPO.train, same seed, two PPO iterations over falls, time-limit truncations (value
+    bootstrap) and auto-resets: the buffer, GAE returns, the updated weights, the logged losses and
+    the episode stats are identical."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -79,12 +80,17 @@ def test_our_rollout_loop_collects_exactly_what_sb3s_does(tmp_path: Path, smoke_
 
     ours = trained(lambda env: env)
 
-    class StockRollouts(train_module.InstructionPPO):
+    class StockPPO(train_module.InstructionPPO):
         collect_rollouts = PPO.collect_rollouts
+        train = PPO.train
 
-    monkeypatch.setattr(train_module, "InstructionPPO", StockRollouts)
+    monkeypatch.setattr(train_module, "InstructionPPO", StockPPO)
     theirs = trained(Monitor)
     assert type(theirs).collect_rollouts is PPO.collect_rollouts and type(ours).collect_rollouts is not PPO.collect_rollouts
+    assert type(theirs).train is PPO.train and type(ours).train is not PPO.train
+    for name in ("loss", "value_loss", "policy_gradient_loss", "entropy_loss", "approx_kl", "clip_fraction", "std"):
+        logged = ours.logger.name_to_value[f"train/{name}"]
+        assert logged is not None and logged == theirs.logger.name_to_value[f"train/{name}"], name
     for name in ("observations", "actions", "rewards", "episode_starts", "values", "log_probs", "advantages", "returns"):
         np.testing.assert_array_equal(getattr(ours.rollout_buffer, name), getattr(theirs.rollout_buffer, name), err_msg=name)
     for (name, a), b in zip(ours.policy.state_dict().items(), theirs.policy.state_dict().values()):
@@ -94,3 +100,68 @@ def test_our_rollout_loop_collects_exactly_what_sb3s_does(tmp_path: Path, smoke_
     np.testing.assert_allclose([i["r"] for i in ours.ep_info_buffer], [i["r"] for i in theirs.ep_info_buffer], atol=1e-6)  # Monitor rounds
     assert limit in lengths and min(lengths) < limit, "the test must cross both truncations and falls"
     assert [length for _, length, _ in ours.episodes] == lengths[-len(ours.episodes):]
+
+
+def test_surrogate_and_value_losses_against_hand_computed_values() -> None:
+    from repro.train import clipped_max_value_loss, clipped_surrogate_loss
+
+    advantage = torch.tensor([2.0])
+    # one ratio per dimension: min(2 * 1.5, 2 * 1.2) = 2.4 and min(2 * 0.9, 2 * 0.9) = 1.8, mean 2.1
+    assert clipped_surrogate_loss(advantage.unsqueeze(1), torch.tensor([[1.5, 0.9]]), 0.2).item() == pytest.approx(-2.1)
+    # the joint ratio of the same action, 1.5 * 0.9 = 1.35: min(2.7, 2.4)
+    assert clipped_surrogate_loss(advantage, torch.tensor([1.35]), 0.2).item() == pytest.approx(-2.4)
+    # a negative advantage takes the lower bound the other way: min(-1 * 0.5, -1 * 0.8) = -0.8
+    assert clipped_surrogate_loss(torch.tensor([-1.0]), torch.tensor([0.5]), 0.2).item() == pytest.approx(0.8)
+
+    def value_loss_and_grad(value: float) -> tuple[float, float]:
+        v = torch.tensor([value], requires_grad=True)
+        loss = clipped_max_value_loss(v, torch.tensor([1.0]), torch.tensor([10.0]), 0.2)
+        loss.backward()
+        return loss.item(), v.grad.item()
+
+    # moved 4 towards the target 10 from the old value 1: the old value moved by 0.2 has the larger
+    # error, (10 - 1.2)^2, and no gradient, so the critic stops there
+    assert value_loss_and_grad(5.0) == pytest.approx((8.8**2, 0.0))
+    # within the clip both errors are (10 - 1.1)^2; gradient -2 * 8.9
+    assert value_loss_and_grad(1.1) == pytest.approx((8.9**2, -17.8))
+    # moved away from the target: the unclipped error, (10 - 0)^2 > (10 - 0.8)^2, keeps its gradient
+    assert value_loss_and_grad(0.0) == pytest.approx((100.0, -20.0))
+
+
+MLAGENTS = {"ratio": "per_dim", "value_loss": "clipped_max", "entropy": "mean", "advantage_norm": "buffer",
+            "action_mean_scale": 1 / 3, "log_std_init": -1.0986, "adam_eps": 1e-8, "max_grad_norm": 1e9}
+
+
+def test_mlagents_variant_trains_keeps_its_settings_and_scales_the_mean(tmp_path: Path, smoke_config) -> None:
+    """One iteration, one minibatch, one epoch: the only Adam step sees the policy that drew the
+    actions, so every per-dimension ratio is 1 (clip fraction 0, KL 0) if the old log-probabilities
+    come from that policy and line up with the samples."""
+    from repro import train as train_module
+    from repro.env import InstructionEnv
+
+    buffer = int(smoke_config.ppo["buffer_size"])
+    config = dataclasses.replace(smoke_config, steps=buffer, ppo={
+        **smoke_config.ppo, **MLAGENTS, "n_epochs": 1, "batch_size": buffer})
+    env = train_module.make_env(config)
+    model = train_module.build_model(config, env, tmp_path / "tb")
+    model.learn(total_timesteps=buffer)
+    logged = model.logger.name_to_value
+    assert logged["train/clip_fraction"] == 0.0 and abs(logged["train/approx_kl"]) < 1e-6
+    assert logged["train/entropy_loss"] == pytest.approx(-(0.5 + 0.5 * np.log(2 * np.pi) - 1.0986), abs=1e-3)  # mean, not sum
+    train(dataclasses.replace(config, steps=2 * buffer), tmp_path / "run")
+    loaded = PPO_load(tmp_path / "run" / "policy.zip")
+    assert (loaded.ratio, loaded.value_loss, loaded.entropy, loaded.advantage_norm) == ("per_dim", "clipped_max", "mean", "buffer")
+    assert loaded.policy.optimizer.defaults["eps"] == 1e-8
+    linear, scale = loaded.policy.action_net
+    obs, _ = InstructionEnv(config.gait, method=config.method).reset(seed=0)
+    latent = loaded.policy.mlp_extractor.forward_actor(torch.as_tensor(obs[None]))
+    torch.testing.assert_close(loaded.policy.action_net(latent), linear(latent) / 3)
+    stock = read_curve(tmp_path / "run" / "curve.csv")
+    train(dataclasses.replace(smoke_config, steps=2 * buffer), tmp_path / "sb3")
+    assert _learned(stock) != _learned(read_curve(tmp_path / "sb3" / "curve.csv"))
+
+
+def PPO_load(path: Path):
+    from stable_baselines3 import PPO
+
+    return PPO.load(path, device="cpu")
