@@ -92,15 +92,13 @@ def _time_calls(owner: type, method: str, totals: dict[str, float]) -> None:
 def _train_worker(robot_name: str, iterations: int, seed: int) -> tuple[int, float, float, float]:
     """Steps, wall seconds, and the seconds spent in env.step and in PPO's update within them."""
     single_torch_thread()
-    from stable_baselines3 import PPO
-
     from repro.env import InstructionEnv
     from repro.spec import expand, load_spec
-    from repro.train import train
+    from repro.train import InstructionPPO, train
 
     totals = {"step": 0.0, "train": 0.0}
     _time_calls(InstructionEnv, "step", totals)
-    _time_calls(PPO, "train", totals)
+    _time_calls(InstructionPPO, "train", totals)
     config = next(c for c in expand(load_spec(ROBOT_FIGURES[robot_name])) if c.method == "INL")
     config = dataclasses.replace(config, seed=seed, steps=iterations * int(config.ppo["buffer_size"]))
     with tempfile.TemporaryDirectory() as tmp:
