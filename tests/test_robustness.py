@@ -677,17 +677,17 @@ def test_a_diverged_training_is_recorded_failed_and_shown_by_status_and_list(
     tmp_path: Path, worker_here: dict, monkeypatch: pytest.MonkeyPatch, repro,
 ) -> None:
     """Non-finite weights after an update: train raises TrainingDiverged; the launcher records it."""
-    from stable_baselines3 import PPO
+    from repro.train import InstructionPPO
 
     spec, (folder,) = _spec(tmp_path, "diverges", 2 * BUFFER)
     config = expand(load_spec(str(spec)), smoke=True)[0]
-    update = PPO.train
+    update = InstructionPPO.train
 
-    def diverging_update(self: PPO) -> None:
+    def diverging_update(self: InstructionPPO) -> None:
         update(self)
         next(self.policy.parameters()).data.fill_(math.nan)
 
-    monkeypatch.setattr(PPO, "train", diverging_update)
+    monkeypatch.setattr(InstructionPPO, "train", diverging_update)
     outcome = launch.train_one(config.to_dict(), str(folder), {}, False)
     message = "training diverged: non-finite values in network parameter 'log_std'"
     assert (outcome["status"], outcome["message"]) == ("failed", message)
