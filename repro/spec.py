@@ -60,6 +60,7 @@ PPO_CHOICES: dict[str, tuple[Any, ...]] = {
     "value_loss": ("mse", "clipped_max"),
     "entropy": ("sum", "mean"),
     "advantage_norm": ("minibatch", "buffer"),
+    "matmul_precision": ("float32", "bfloat16"),
 }
 
 

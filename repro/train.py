@@ -104,12 +104,18 @@ class InstructionPPO(PPO):
     """
 
     def __init__(self, *args: Any, ratio: str = "joint", value_loss: str = "mse", entropy: str = "sum",
-                 advantage_norm: str = "minibatch", **kwargs: Any) -> None:
+                 advantage_norm: str = "minibatch", matmul_precision: str = "float32", **kwargs: Any) -> None:
         self.ratio, self.value_loss, self.entropy, self.advantage_norm = ratio, value_loss, entropy, advantage_norm
+        self.matmul_precision = matmul_precision
         super().__init__(*args, **kwargs)
         self.episodes: list[tuple[float, int, bool]] = []  # (return, length, failed), drained by the curve
         self.episode_returns: np.ndarray | None = None  # per env, of the episode under way
         self.episode_lengths: np.ndarray | None = None
+
+    def _matmul_precision(self) -> torch.autocast:
+        """The networks' matrix products in bfloat16 (fp32 accumulation, fp32 weights and losses) when
+        asked: 3x faster on CPUs with AMX, at bfloat16's 3 significant digits; off (float32) by default."""
+        return torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.matmul_precision == "bfloat16")
 
     def _excluded_save_params(self) -> list[str]:
         """Episode tallies belong to this process's envs, which a resumed run resets."""
@@ -127,13 +133,13 @@ class InstructionPPO(PPO):
             self.episode_returns, self.episode_lengths = np.zeros(len(envs)), np.zeros(len(envs), dtype=int)
         low, high = self.action_space.low, self.action_space.high
         log_sqrt_2pi = math.log(math.sqrt(2 * math.pi))
-        with torch.inference_mode():
+        with torch.inference_mode(), self._matmul_precision():
             std = policy.log_std.exp()
             log_std, var = std.log(), std**2  # as Normal(mean, std) computes them
             for _ in range(n_rollout_steps):
                 latent_pi, latent_vf = policy.mlp_extractor(policy.extract_features(torch.from_numpy(self._last_obs)))
-                values = policy.value_net(latent_vf)
-                mean = policy.action_net(latent_pi)
+                values = policy.value_net(latent_vf).float()
+                mean = policy.action_net(latent_pi).float()
                 actions = mean + torch.empty_like(mean).normal_() * std
                 log_probs = (-((actions - mean) ** 2) / (2 * var) - log_std - log_sqrt_2pi).sum(dim=1)
                 actions_np = actions.numpy()
@@ -150,14 +156,14 @@ class InstructionPPO(PPO):
                     if dones[i]:
                         self._end_episode(i, failed=info["failure"] is not None)
                         if truncated and not terminated:  # time limit: bootstrap with the value (SB3 #633)
-                            terminal_value = policy.predict_values(torch.from_numpy(obs[None]))[0]
+                            terminal_value = policy.predict_values(torch.from_numpy(obs[None]))[0].float()
                             rewards[i] += self.gamma * terminal_value
                         obs, _ = instruction_env.reset()
                     new_obs[i] = obs
                 self.num_timesteps += len(envs)
                 rollout_buffer.add(self._last_obs, actions_np, rewards, self._last_episode_starts, values, log_probs)
                 self._last_obs, self._last_episode_starts = new_obs, dones
-            last_values = policy.predict_values(torch.from_numpy(new_obs))
+            last_values = policy.predict_values(torch.from_numpy(new_obs)).float()
         rollout_buffer.compute_returns_and_advantage(last_values=last_values, dones=dones)
         callback.on_rollout_end()
         return True
@@ -189,15 +195,17 @@ class InstructionPPO(PPO):
         for _ in range(self.n_epochs):
             approx_kl_divs = []
             for batch in self.rollout_buffer.get(self.batch_size):
-                latent_pi, latent_vf = policy.mlp_extractor(policy.extract_features(batch.observations))
-                distribution = policy._get_action_dist_from_latent(latent_pi)
-                values = policy.value_net(latent_vf).flatten()
+                with self._matmul_precision():
+                    latent_pi, latent_vf = policy.mlp_extractor(policy.extract_features(batch.observations))
+                    mean = policy.action_net(latent_pi).float()
+                    values = policy.value_net(latent_vf).float().flatten()
+                distribution = policy.action_dist.proba_distribution(mean, policy.log_std)
                 if self.ratio == "joint":
                     log_prob, old_log_prob = distribution.log_prob(batch.actions), batch.old_log_prob
                 else:
                     log_prob = distribution.distribution.log_prob(batch.actions)  # Normal's, per dimension
-                    with torch.no_grad():
-                        old_mean = old_actor(policy.extract_features(batch.observations))
+                    with torch.no_grad(), self._matmul_precision():
+                        old_mean = old_actor(policy.extract_features(batch.observations)).float()
                         old_log_prob = torch.distributions.Normal(old_mean, torch.ones_like(old_mean) * old_std).log_prob(batch.actions)
                 entropy = distribution.entropy()
                 if self.entropy == "mean":
@@ -280,6 +288,7 @@ def build_model(config: Any, env: DummyVecEnv, tb_dir: Path) -> InstructionPPO:
         value_loss=ppo["value_loss"],
         entropy=ppo["entropy"],
         advantage_norm=ppo["advantage_norm"],
+        matmul_precision=ppo["matmul_precision"],
         policy_kwargs={
             "net_arch": {"pi": list(ppo["actor_hidden"]), "vf": list(ppo["critic_hidden"])},
             "activation_fn": ACTIVATIONS[ppo["activation"]],

@@ -165,3 +165,26 @@ def PPO_load(path: Path):
     from stable_baselines3 import PPO
 
     return PPO.load(path, device="cpu")
+
+
+def test_bfloat16_matmuls_round_at_bfloat16_and_keep_rollout_and_update_consistent(tmp_path: Path, smoke_config) -> None:
+    """matmul_precision bfloat16: the networks' outputs differ from float32 at bfloat16's precision
+    (so autocast is on), and the rollout and the update agree about the policy (one epoch, one
+    minibatch: ratios 1 within bfloat16 noise, none clipped)."""
+    from repro import train as train_module
+
+    buffer = int(smoke_config.ppo["buffer_size"])
+    config = dataclasses.replace(smoke_config, steps=buffer, ppo={
+        **smoke_config.ppo, "matmul_precision": "bfloat16", "n_epochs": 1, "batch_size": buffer})
+    model = train_module.build_model(config, train_module.make_env(config), tmp_path / "tb")
+    obs = torch.as_tensor(model.env.reset())
+    with torch.no_grad():
+        exact = model.policy.mlp_extractor.forward_actor(obs)
+        with model._matmul_precision():
+            rounded = model.policy.mlp_extractor.forward_actor(obs).float()
+    assert rounded.dtype == torch.float32 and not torch.equal(exact, rounded)
+    torch.testing.assert_close(rounded, exact, rtol=0.02, atol=0.02)  # bfloat16 keeps ~3 significant digits
+    model.learn(total_timesteps=buffer)
+    logged = model.logger.name_to_value
+    assert logged["train/clip_fraction"] == 0.0 and 0.0 <= logged["train/approx_kl"] < 1e-4
+    assert all(torch.isfinite(t).all() and t.dtype == torch.float32 for t in model.policy.state_dict().values())
