@@ -113,8 +113,9 @@ class InstructionPPO(PPO):
         self.episode_lengths: np.ndarray | None = None
 
     def _matmul_precision(self) -> torch.autocast:
-        """The networks' matrix products in bfloat16 (fp32 accumulation, fp32 weights and losses) when
-        asked: 3x faster on CPUs with AMX, at bfloat16's 3 significant digits; off (float32) by default."""
+        """The update's matrix products in bfloat16 (fp32 accumulation, fp32 weights and losses) when
+        asked: 3x faster on CPUs with AMX, at bfloat16's 3 significant digits; off (float32) by default.
+        The rollout stays float32: at its batch of n_envs, autocast costs more than it saves."""
         return torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.matmul_precision == "bfloat16")
 
     def _excluded_save_params(self) -> list[str]:
@@ -133,13 +134,13 @@ class InstructionPPO(PPO):
             self.episode_returns, self.episode_lengths = np.zeros(len(envs)), np.zeros(len(envs), dtype=int)
         low, high = self.action_space.low, self.action_space.high
         log_sqrt_2pi = math.log(math.sqrt(2 * math.pi))
-        with torch.inference_mode(), self._matmul_precision():
+        with torch.inference_mode():
             std = policy.log_std.exp()
             log_std, var = std.log(), std**2  # as Normal(mean, std) computes them
             for _ in range(n_rollout_steps):
                 latent_pi, latent_vf = policy.mlp_extractor(policy.extract_features(torch.from_numpy(self._last_obs)))
-                values = policy.value_net(latent_vf).float()
-                mean = policy.action_net(latent_pi).float()
+                values = policy.value_net(latent_vf)
+                mean = policy.action_net(latent_pi)
                 actions = mean + torch.empty_like(mean).normal_() * std
                 log_probs = (-((actions - mean) ** 2) / (2 * var) - log_std - log_sqrt_2pi).sum(dim=1)
                 actions_np = actions.numpy()
@@ -156,14 +157,14 @@ class InstructionPPO(PPO):
                     if dones[i]:
                         self._end_episode(i, failed=info["failure"] is not None)
                         if truncated and not terminated:  # time limit: bootstrap with the value (SB3 #633)
-                            terminal_value = policy.predict_values(torch.from_numpy(obs[None]))[0].float()
+                            terminal_value = policy.predict_values(torch.from_numpy(obs[None]))[0]
                             rewards[i] += self.gamma * terminal_value
                         obs, _ = instruction_env.reset()
                     new_obs[i] = obs
                 self.num_timesteps += len(envs)
                 rollout_buffer.add(self._last_obs, actions_np, rewards, self._last_episode_starts, values, log_probs)
                 self._last_obs, self._last_episode_starts = new_obs, dones
-            last_values = policy.predict_values(torch.from_numpy(new_obs)).float()
+            last_values = policy.predict_values(torch.from_numpy(new_obs))
         rollout_buffer.compute_returns_and_advantage(last_values=last_values, dones=dones)
         callback.on_rollout_end()
         return True

@@ -167,10 +167,10 @@ def PPO_load(path: Path):
     return PPO.load(path, device="cpu")
 
 
-def test_bfloat16_matmuls_round_at_bfloat16_and_keep_rollout_and_update_consistent(tmp_path: Path, smoke_config) -> None:
+def test_bfloat16_update_rounds_at_bfloat16_and_agrees_with_the_float32_rollout(tmp_path: Path, smoke_config) -> None:
     """matmul_precision bfloat16: the networks' outputs differ from float32 at bfloat16's precision
-    (so autocast is on), and the rollout and the update agree about the policy (one epoch, one
-    minibatch: ratios 1 within bfloat16 noise, none clipped)."""
+    (so autocast is on), and the float32 rollout and the bfloat16 update agree about the policy (one
+    epoch, one minibatch: ratios 1 within bfloat16 noise, none clipped)."""
     from repro import train as train_module
 
     buffer = int(smoke_config.ppo["buffer_size"])
