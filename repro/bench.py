@@ -6,7 +6,9 @@
    uniform actions would make the robot fall within ~20 steps and time mostly falls and resets,
    which training does not see;
 3. training: PPO steps/s exactly as `repro run` trains (the fig5/fig6 INL config, paper settings),
-   one run per core, summed; timed from each run's own curve (model set-up and imports excluded).
+   one run per core, summed; timed from each run's own curve (model set-up and imports excluded);
+   then the same with the other `matmul_precision` (float32 <-> bfloat16 update), a second row per
+   robot, so that the lever is measured side by side with the default.
 The ratio 3/2 says how much of the simulator's speed training keeps. Its ceiling (what it would
 be if the rollout cost nothing beyond env steps) is env step / (env step + update per sample): the
 update, 3 epochs through the paper's 3x512 actor (~10 MFLOP per sample), does not shrink with a
@@ -35,6 +37,7 @@ import numpy as np
 from repro import paths
 from repro.cache import atomic_write_text, csv_text, library_versions, read_curve
 from repro.launch import single_torch_thread
+from repro.spec import PPO_CHOICES, load_ppo_defaults
 
 ROBOT_FIGURES = {"a1": "fig6", "biped": "fig5"}  # the stepping figures: INL run of each robot
 
@@ -89,7 +92,7 @@ def _time_calls(owner: type, method: str, totals: dict[str, float]) -> None:
     setattr(owner, method, timed)
 
 
-def _train_worker(robot_name: str, iterations: int, seed: int) -> tuple[int, float, float, float]:
+def _train_worker(robot_name: str, iterations: int, seed: int, precision: str) -> tuple[int, float, float, float]:
     """Steps, wall seconds, and the seconds spent in env.step and in PPO's update within them."""
     single_torch_thread()
     from repro.env import InstructionEnv
@@ -100,7 +103,8 @@ def _train_worker(robot_name: str, iterations: int, seed: int) -> tuple[int, flo
     _time_calls(InstructionEnv, "step", totals)
     _time_calls(InstructionPPO, "train", totals)
     config = next(c for c in expand(load_spec(ROBOT_FIGURES[robot_name])) if c.method == "INL")
-    config = dataclasses.replace(config, seed=seed, steps=iterations * int(config.ppo["buffer_size"]))
+    config = dataclasses.replace(config, seed=seed, steps=iterations * int(config.ppo["buffer_size"]),
+                                 ppo={**config.ppo, "matmul_precision": precision})
     with tempfile.TemporaryDirectory() as tmp:
         train(config, Path(tmp))
         last = read_curve(Path(tmp) / "curve.csv")[-1]
@@ -127,41 +131,28 @@ def _commit() -> str:
 
 
 def main(quick: bool = False) -> int:
-    """Env and training phases alternate in rounds (env, training, env, training, ...) so that a
-    machine's changing load hits both alike; the ratio is their totals', each round's is printed."""
+    """Env and training phases alternate in rounds (env, training in each precision, env, ...) so
+    that a machine's changing load hits all alike; the ratio is their totals', each round's is printed."""
     jobs = os.cpu_count() or 1
-    physics_s, env_s, rounds = (3.0, 10.0, 1) if quick else (10.0, 15.0, 3)
+    physics_s, env_s, rounds = (3.0, 8.0, 1) if quick else (10.0, 15.0, 3)
+    default = load_ppo_defaults()["matmul_precision"]
+    precisions = (default, *(p for p in PPO_CHOICES["matmul_precision"] if p != default))  # the default first
     rows = []
     for robot_name in ROBOT_FIGURES:
         physics = physics_rate(robot_name, physics_s)
-        env_rates, train_rates, trainings = [], [], []
+        env_rates: list[float] = []
+        train_rates: dict[str, list[float]] = {p: [] for p in precisions}
+        trainings: dict[str, list[tuple]] = {p: [] for p in precisions}
         for _ in range(rounds):
             env_rates.append(_rate(_parallel(_env_worker, [(robot_name, env_s)] * jobs)))
-            trainings += (runs := _parallel(_train_worker, [(robot_name, 1, seed) for seed in range(jobs)]))
-            train_rates.append(_rate(runs))
-        env, training = float(np.mean(env_rates)), float(np.mean(train_rates))
-        wall, in_env, in_update = (sum(r[i] for r in trainings) for i in (1, 2, 3))
-        env_ms = 1e3 * jobs / env  # one env step, in a process of its own
-        update_ms = 1e3 * in_update / sum(r[0] for r in trainings)  # PPO's update, per sample
-        rows.append({
-            "robot": robot_name, "processes": jobs, "rounds": rounds, "physics_calls_per_s": round(physics),
-            "env_steps_per_s": round(env), "train_steps_per_s": round(training),
-            "train_over_env": round(training / env, 3),
-            "round_ratios": " ".join(f"{t / e:.3f}" for t, e in zip(train_rates, env_rates)),
-            "train_share_env": round(in_env / wall, 3), "train_share_update": round(in_update / wall, 3),
-            "train_share_other": round(1.0 - (in_env + in_update) / wall, 3),
-            "env_ms_per_step": round(env_ms, 4), "update_ms_per_sample": round(update_ms, 4),
-            "ceiling_free_rollout": round(env_ms / (env_ms + update_ms), 3),
-        })
-        row = rows[-1]
-        print(
-            f"{robot_name:6s} physics {physics:8.0f} calls/s (1 proc) | env {env:6.0f} steps/s | "
-            f"training {training:6.0f} steps/s ({jobs} procs) | training/env {training / env:.2f} "
-            f"(rounds: {row['round_ratios']}) | training time: env.step {row['train_share_env']:.0%}, "
-            f"update {row['train_share_update']:.0%}, rest of rollout {row['train_share_other']:.0%} | "
-            f"ceiling with a free rollout {row['ceiling_free_rollout']:.2f}",
-            flush=True,
-        )
+            for precision in precisions:
+                runs = _parallel(_train_worker, [(robot_name, 1, seed, precision) for seed in range(jobs)])
+                trainings[precision] += runs
+                train_rates[precision].append(_rate(runs))
+        for precision in precisions:
+            rows.append(_row(robot_name, precision, jobs, rounds, physics, env_rates, train_rates[precision],
+                             trainings[precision]))
+            _print_row(rows[-1])
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     out_dir = paths.results_dir() / "bench"
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -173,3 +164,35 @@ def main(quick: bool = False) -> int:
     atomic_write_text(out, csv_text([{**row, **extra} for row in rows], (*rows[0], *extra)))
     print(f"wrote {out}")
     return 0
+
+
+def _row(robot_name: str, precision: str, jobs: int, rounds: int, physics: float, env_rates: list[float],
+         train_rates: list[float], trainings: list[tuple]) -> dict[str, Any]:
+    """One robot and precision: the ratio of the rounds' totals, and where training time went."""
+    env, training = float(np.mean(env_rates)), float(np.mean(train_rates))
+    wall, in_env, in_update = (sum(r[i] for r in trainings) for i in (1, 2, 3))
+    env_ms = 1e3 * jobs / env  # one env step, in a process of its own
+    update_ms = 1e3 * in_update / sum(r[0] for r in trainings)  # PPO's update, per sample
+    return {
+        "robot": robot_name, "matmul_precision": precision, "processes": jobs, "rounds": rounds,
+        "physics_calls_per_s": round(physics),
+        "env_steps_per_s": round(env), "train_steps_per_s": round(training),
+        "train_over_env": round(training / env, 3),
+        "round_ratios": " ".join(f"{t / e:.3f}" for t, e in zip(train_rates, env_rates)),
+        "train_share_env": round(in_env / wall, 3), "train_share_update": round(in_update / wall, 3),
+        "train_share_other": round(1.0 - (in_env + in_update) / wall, 3),
+        "env_ms_per_step": round(env_ms, 4), "update_ms_per_sample": round(update_ms, 4),
+        "ceiling_free_rollout": round(env_ms / (env_ms + update_ms), 3),
+    }
+
+
+def _print_row(row: dict[str, Any]) -> None:
+    print(
+        f"{row['robot']:6s} {row['matmul_precision']:8s} physics {row['physics_calls_per_s']:8.0f} calls/s (1 proc) | "
+        f"env {row['env_steps_per_s']:6.0f} steps/s | training {row['train_steps_per_s']:6.0f} steps/s "
+        f"({row['processes']} procs) | training/env {row['train_over_env']:.2f} "
+        f"(rounds: {row['round_ratios']}) | training time: env.step {row['train_share_env']:.0%}, "
+        f"update {row['train_share_update']:.0%}, rest of rollout {row['train_share_other']:.0%} | "
+        f"ceiling with a free rollout {row['ceiling_free_rollout']:.2f}",
+        flush=True,
+    )

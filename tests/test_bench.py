@@ -2,7 +2,8 @@
 
 Speeds themselves are not asserted (the machine is shared and noisy); the arithmetic is: the ratio
 is training over env, the time split adds up, the ceiling is env step / (env step + update), and
-the commit and versions are recorded beside it.
+the commit and versions are recorded beside it. Each robot has a row for the default matmul
+precision (printed first) and one for the other.
 """
 
 import csv
@@ -17,9 +18,11 @@ def test_quick_bench_writes_both_robots_with_consistent_columns(tmp_path: Path, 
     assert done.returncode == 0, done.stdout + done.stderr
     (out,) = (results / "bench").glob("bench-*-quick.csv")
     assert f"wrote {out}" in done.stdout
-    rows = {row["robot"]: row for row in csv.DictReader(out.open())}
-    assert set(rows) == {"a1", "biped"}
-    for robot, row in rows.items():
+    rows = {(row["robot"], row["matmul_precision"]): row for row in csv.DictReader(out.open())}
+    assert set(rows) == {(robot, precision) for robot in ("a1", "biped") for precision in ("float32", "bfloat16")}
+    lines = [line for line in done.stdout.splitlines() if line.startswith(("a1 ", "biped "))]
+    assert [line.split()[:2] for line in lines] == [["a1", "float32"], ["a1", "bfloat16"], ["biped", "float32"], ["biped", "bfloat16"]]
+    for (robot, precision), row in rows.items():
         env, training = float(row["env_steps_per_s"]), float(row["train_steps_per_s"])
         assert float(row["physics_calls_per_s"]) > env > 0 and training > 0, row
         assert float(row["train_over_env"]) == pytest.approx(training / env, abs=2e-3)
@@ -31,4 +34,6 @@ def test_quick_bench_writes_both_robots_with_consistent_columns(tmp_path: Path, 
         assert float(row["ceiling_free_rollout"]) == pytest.approx(env_ms / (env_ms + update_ms), abs=2e-3)
         assert row["commit"] and row["v_torch"] and row["v_pybullet"]
         assert f"training/env {float(row['train_over_env']):.2f}" in next(
-            line for line in done.stdout.splitlines() if line.startswith(robot))
+            line for line in lines if line.split()[:2] == [robot, precision])
+    for robot in ("a1", "biped"):  # both precisions share the env rounds
+        assert rows[robot, "float32"]["env_steps_per_s"] == rows[robot, "bfloat16"]["env_steps_per_s"]
