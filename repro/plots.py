@@ -293,6 +293,19 @@ def _save(fig: Any, figure: str, smoke: bool, missing: tuple[str, ...]) -> list[
     return written
 
 
+def _kept(figure: str, smoke: bool, missing: tuple[str, ...]) -> bool:
+    """With nothing to plot, a figure already drawn stays (its footer names its runs' commits):
+    after a code change every cached run is stale until retrained, and an empty placeholder would
+    replace the committed figures. True (and says so) if the figure's files exist."""
+    stem = f"{figure}_smoke" if smoke else figure
+    files = [paths.figures_dir() / f"{stem}.{suffix}" for suffix in ("png", "pdf")]
+    if not all(path.is_file() for path in files):
+        return False
+    print(f"{figure}: nothing to plot ({len(missing)} runs missing or stale, e.g. {missing[0] if missing else '-'}); "
+          f"kept {files[0]} as drawn before (`repro run {figure}{' --smoke' if smoke else ''}` retrains)")
+    return True
+
+
 def _seed_counts(counts: list[int], unit: str, order: str) -> str:
     """'3 per curve', or '3, 3, 1 (per curve, in legend order)' when they differ."""
     if not counts:
@@ -304,6 +317,8 @@ def _seed_counts(counts: list[int], unit: str, order: str) -> str:
 
 def _plot_curves(spec: Spec, smoke: bool) -> list[Path]:
     runs = load_curves(spec, smoke)
+    if not any(group.seeds for group in runs.groups) and _kept(spec.figure, smoke, runs.missing):
+        return []
     return _save(curves_figure(spec, runs), spec.figure, smoke, runs.missing)
 
 
@@ -347,6 +362,8 @@ def _geometric_mean(values: list[float]) -> float:
 
 def _plot_adaptation(spec: Spec, smoke: bool) -> list[Path]:
     data = load_ranges(spec, smoke)
+    if not data.ranges and _kept(spec.figure, smoke, data.missing):
+        return []
     return _save(ranges_figure(spec, data), spec.figure, smoke, data.missing)
 
 

@@ -589,6 +589,10 @@ def write_report() -> None:
             figures.append(figure_stats(usable[0]))
     out_dir = paths.figures_dir()
     out_dir.mkdir(parents=True, exist_ok=True)
+    if not any(r.commits for _, r in results) and (out_dir / "REPORT.md").is_file():
+        # after a code change every cached run is stale until retrained: keep the report judged before
+        print(f"no current run for any claim (all missing or stale: `repro status`); kept {out_dir / 'REPORT.md'}")
+        return
     atomic_write_text(out_dir / "REPORT.md", _markdown(results, figures))
     atomic_write_text(out_dir / "REPORT.csv", _csv(results))
     for claim, r in results:

@@ -161,6 +161,23 @@ def test_replotting_the_same_cache_writes_the_same_bytes() -> None:
     assert {p.name: p.read_bytes() for p in plots.plot_figure(spec, smoke=True)} == first
 
 
+def test_a_figure_whose_runs_all_went_stale_is_kept_not_blanked(monkeypatch: pytest.MonkeyPatch,
+                                                               capsys: pytest.CaptureFixture) -> None:
+    """A code change makes every cached run stale (other keys) until retrained: replotting then
+    has nothing to draw and keeps the figure drawn before, byte for byte, and says so."""
+    from repro import cache
+
+    spec = load_spec("fig5")
+    write_figure("fig5", lambda c: [10.0, 20.0], smoke=True)
+    drawn = {p: p.read_bytes() for p in plots.plot_figure(spec, smoke=True)}
+    monkeypatch.setattr(cache, "code_fingerprint", lambda: "code of a later commit")
+    capsys.readouterr()
+    assert plots.plot_figure(spec, smoke=True) == []
+    assert {p: p.read_bytes() for p in drawn} == drawn
+    out = capsys.readouterr().out
+    assert "fig5: nothing to plot (4 runs missing or stale" in out and "kept " in out and "repro run fig5 --smoke" in out
+
+
 def test_no_runs_at_all_still_draws_a_figure_saying_so(capsys: pytest.CaptureFixture) -> None:
     spec = load_spec("fig8")
     written = plots.plot_figure(spec, smoke=False)

@@ -222,3 +222,14 @@ def test_cli_report_on_an_empty_cache(repro, tmp_path: Path) -> None:
     assert "fig9: INL_kb0.5_a1_pronk_s2 (missing)" in md
     assert "fig12: INL_kb0.5_biped_hop_s0 (source run missing)" in md
     assert (tmp_path / "figures" / "REPORT.csv").read_text().startswith("claim,verdict,source,kind,name,value")
+
+
+def test_cli_report_keeps_the_report_when_no_run_is_current(repro, tmp_path: Path) -> None:
+    """After a code change every cached run is stale: a report judged before is not blanked."""
+    figures = tmp_path / "figures"
+    figures.mkdir()
+    (figures / "REPORT.md").write_text("judged before")
+    done = repro("report", results=tmp_path / "results")
+    assert done.returncode == 0, done.stderr
+    assert f"kept {figures / 'REPORT.md'}" in done.stdout
+    assert (figures / "REPORT.md").read_text() == "judged before" and not (figures / "REPORT.csv").exists()
