@@ -118,13 +118,17 @@ def _cmd_status(args: argparse.Namespace) -> int:
     return 0
 
 
+def _specs(figures: list[str]) -> list[Spec]:
+    """The specs of FIG arguments (names, spec paths, or `all` alone), every one loaded and validated."""
+    if "all" in figures and len(figures) > 1:
+        raise ReproError(f"'all' already names every figure; give it alone, not with {', '.join(f for f in figures if f != 'all')}")
+    return [load_spec(figure) for figure in (figure_names() if figures == ["all"] else figures)]
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     if args.address is not None and args.backend != "ray":
         raise ReproError(f"--address {args.address} is a Ray cluster's address; it needs --backend ray")
-    if "all" in args.figures and len(args.figures) > 1:
-        raise ReproError(f"'all' already names every figure; give it alone, not with {', '.join(f for f in args.figures if f != 'all')}")
-    figures = figure_names() if args.figures == ["all"] else args.figures
-    specs = [load_spec(figure) for figure in figures]  # all validated before anything runs
+    specs = _specs(args.figures)  # all validated before anything runs
     configs: list[RunConfig] = []
     for spec in specs:
         if spec.sources:
@@ -181,8 +185,7 @@ def _cmd_clean(args: argparse.Namespace) -> int:
 
 def _cmd_plot(args: argparse.Namespace) -> int:
     plots = _lazy("repro.plots")
-    specs: list[Spec] = [load_spec(f) for f in (figure_names() if args.figure == "all" else [args.figure])]
-    for spec in specs:
+    for spec in _specs(args.figures):
         plots.plot_figure(spec, smoke=args.smoke)  # it reports what it wrote and what it left out
     return 0
 
@@ -273,7 +276,7 @@ def _parser() -> argparse.ArgumentParser:
     p.set_defaults(handler=_cmd_clean)
 
     p = commands.add_parser("plot", help="draw a figure from cached runs")
-    p.add_argument("figure", metavar="FIG|all")
+    p.add_argument("figures", nargs="+", metavar="FIG", help="figure name (fig5), path of a spec file, or all")
     p.add_argument("--smoke", action="store_true", help="plot the smoke runs (labelled as such)")
     p.set_defaults(handler=_cmd_plot)
 

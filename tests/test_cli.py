@@ -41,6 +41,9 @@ def test_help_everywhere(command: list[str], repro) -> None:
         (["run", "fig7", "--jobs", "0"], "argument --jobs: must be a whole number >= 1, got '0'"),
         (["run", "fig7", "--seeds", "-1"], "argument --seeds: must be a whole number >= 1, got '-1'"),
         (["run", "all", "fig5"], "'all' already names every figure; give it alone, not with fig5"),
+        (["plot"], "the following arguments are required: FIG"),
+        (["plot", "fig5", "all"], "'all' already names every figure; give it alone, not with fig5"),
+        (["plot", "fig5", "fig77"], "unknown figure 'fig77' (did you mean 'fig7'?)"),
         (["run", "fig7", "--backend", "slurm"], "argument --backend: invalid choice: 'slurm'"),
         (["render", "biped_walk", "--gif", "--mp4"], "argument --mp4: not allowed with argument --gif"),
         (["clean", "fig77"], "unknown figure 'fig77' (did you mean 'fig7'?)"),
@@ -228,3 +231,11 @@ def test_clean_stale_fig12_removes_only_ranges_whose_source_run_is_gone(tmp_path
     assert result.returncode == 0 and result.stdout.endswith(f"removed {results / 'fig12' / orphan}\nfig12: removed 1 range folder(s)\n")
     assert (results / "fig12" / kept / "range.csv").exists() and not (results / "fig12" / orphan).exists()
     assert repro("clean", "fig12", results=results).stdout.endswith("fig12: removed 1 range folder(s)\n")
+
+
+def test_plot_takes_several_figures_like_run(repro, tmp_path: Path) -> None:
+    done = repro("plot", "fig5", "experiments/studies/noise_biped.toml", "--smoke", results=tmp_path / "results")
+    assert done.returncode == 0, done.stderr
+    figures = tmp_path / "figures"
+    for stem in ("fig5_smoke", "noise_biped_smoke"):
+        assert f"wrote {figures / stem}.png" in done.stdout and (figures / f"{stem}.pdf").is_file()
