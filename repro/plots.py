@@ -277,10 +277,8 @@ def _title(spec: Spec, smoke: bool) -> str:
 def _save(fig: Any, figure: str, smoke: bool, missing: tuple[str, ...]) -> list[Path]:
     """Write PNG and PDF, then say on stdout what was written and which runs are not in it."""
     plt = _pyplot()
-    out_dir = paths.figures_dir()
-    out_dir.mkdir(parents=True, exist_ok=True)
-    stem = f"{figure}_smoke" if smoke else figure
-    written = [out_dir / f"{stem}.png", out_dir / f"{stem}.pdf"]
+    written = _figure_files(figure, smoke)
+    written[0].parent.mkdir(parents=True, exist_ok=True)
     for path in written:
         # no CreationDate in the PDF: replotting the same cache gives the same bytes (no git noise)
         fig.savefig(path, dpi=DPI, metadata={"CreationDate": None} if path.suffix == ".pdf" else None)
@@ -293,12 +291,17 @@ def _save(fig: Any, figure: str, smoke: bool, missing: tuple[str, ...]) -> list[
     return written
 
 
+def _figure_files(figure: str, smoke: bool) -> list[Path]:
+    """The PNG and PDF a curves or adaptation figure is drawn into."""
+    stem = f"{figure}_smoke" if smoke else figure
+    return [paths.figures_dir() / f"{stem}.{suffix}" for suffix in ("png", "pdf")]
+
+
 def _kept(figure: str, smoke: bool, missing: tuple[str, ...]) -> bool:
     """With nothing to plot, a figure already drawn stays (its footer names its runs' commits):
     after a code change every cached run is stale until retrained, and an empty placeholder would
     replace the committed figures. True (and says so) if the figure's files exist."""
-    stem = f"{figure}_smoke" if smoke else figure
-    files = [paths.figures_dir() / f"{stem}.{suffix}" for suffix in ("png", "pdf")]
+    files = _figure_files(figure, smoke)
     if not all(path.is_file() for path in files):
         return False
     print(f"{figure}: nothing to plot ({len(missing)} runs missing or stale, e.g. {missing[0] if missing else '-'}); "

@@ -136,6 +136,8 @@ def test_mlagents_variant_trains_keeps_its_settings_and_scales_the_mean(tmp_path
     """One iteration, one minibatch, one epoch: the only Adam step sees the policy that drew the
     actions, so every per-dimension ratio is 1 (clip fraction 0, KL 0) if the old log-probabilities
     come from that policy and line up with the samples."""
+    from stable_baselines3 import PPO
+
     from repro import train as train_module
     from repro.env import InstructionEnv
 
@@ -149,22 +151,16 @@ def test_mlagents_variant_trains_keeps_its_settings_and_scales_the_mean(tmp_path
     assert logged["train/clip_fraction"] == 0.0 and abs(logged["train/approx_kl"]) < 1e-6
     assert logged["train/entropy_loss"] == pytest.approx(-(0.5 + 0.5 * np.log(2 * np.pi) - 1.0986), abs=1e-3)  # mean, not sum
     train(dataclasses.replace(config, steps=2 * buffer), tmp_path / "run")
-    loaded = PPO_load(tmp_path / "run" / "policy.zip")
+    loaded = PPO.load(tmp_path / "run" / "policy.zip", device="cpu")
     assert (loaded.ratio, loaded.value_loss, loaded.entropy, loaded.advantage_norm) == ("per_dim", "clipped_max", "mean", "buffer")
     assert loaded.policy.optimizer.defaults["eps"] == 1e-8
-    linear, scale = loaded.policy.action_net
+    linear, _ = loaded.policy.action_net
     obs, _ = InstructionEnv(config.gait, method=config.method).reset(seed=0)
     latent = loaded.policy.mlp_extractor.forward_actor(torch.as_tensor(obs[None]))
     torch.testing.assert_close(loaded.policy.action_net(latent), linear(latent) / 3)
-    stock = read_curve(tmp_path / "run" / "curve.csv")
+    mlagents_curve = read_curve(tmp_path / "run" / "curve.csv")
     train(dataclasses.replace(smoke_config, steps=2 * buffer), tmp_path / "sb3")
-    assert _learned(stock) != _learned(read_curve(tmp_path / "sb3" / "curve.csv"))
-
-
-def PPO_load(path: Path):
-    from stable_baselines3 import PPO
-
-    return PPO.load(path, device="cpu")
+    assert _learned(mlagents_curve) != _learned(read_curve(tmp_path / "sb3" / "curve.csv"))
 
 
 def test_bfloat16_update_rounds_at_bfloat16_and_agrees_with_the_float32_rollout(tmp_path: Path, smoke_config) -> None:
