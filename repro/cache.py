@@ -29,6 +29,8 @@ from repro import paths
 from repro.errors import ReproError
 from repro.spec import RunConfig
 
+LABELS = ("figure", "name", "variant")  # RunConfig fields that name a run without changing how it trains
+
 FINGERPRINT_MODULES = ("robots", "sim", "feedforward", "action", "rewards", "env", "train")
 LIBRARIES = ("torch", "pybullet", "stable_baselines3", "gymnasium", "numpy")
 INTEGER_CURVE_COLUMNS = ("timesteps", "episodes", "failures")
@@ -124,8 +126,8 @@ def library_versions() -> dict[str, str]:
 
 
 def key_ingredients(config: RunConfig) -> dict[str, Any]:
-    """What the key hashes: the config minus its labels (figure, name), the code and the libraries."""
-    settings = {k: v for k, v in config.to_dict().items() if k not in ("figure", "name")}
+    """What the key hashes: the config minus its labels (figure, name, variant), the code and the libraries."""
+    settings = {k: v for k, v in config.to_dict().items() if k not in LABELS}
     return {"config": settings, "code": code_fingerprint(), "data": data_fingerprint(config), "versions": library_versions()}
 
 
@@ -371,10 +373,11 @@ def _roll_back_checkpoint(folder: Path, rows: list[dict[str, float | int]] | Non
 # --- locks ---------------------------------------------------------------------------------------
 
 def find_twin(folder: Path, key: str) -> Path | None:
-    """A finished run of another figure with this run's `key`: the same config, code, data and
-    libraries (only the figure label differs), e.g. Fig. 5's INL run and Fig. 7's k_b = 0.5 run.
-    Training is deterministic, so its result is this run's result."""
-    for other in sorted(paths.results_dir().glob(f"*/{folder.name}")):
+    """A finished run elsewhere with this run's `key`: the same config, code, data and libraries
+    (only the labels differ), e.g. Fig. 5's INL run and Fig. 7's k_b = 0.5 run, or a study's
+    [variants.float32] run and the figure it compares with. Training is deterministic, so its
+    result is this run's result."""
+    for other in sorted(paths.results_dir().glob(f"*/*-{key[:12]}")):
         if other == folder or run_state(other).state != "done":
             continue
         try:
@@ -386,12 +389,12 @@ def find_twin(folder: Path, key: str) -> Path | None:
     return None
 
 
-def copy_run(source: Path, folder: Path, figure: str) -> None:
-    """Copy a finished twin's files into `folder` (whose lock the caller holds) as `figure`'s run.
+def copy_run(source: Path, folder: Path, config: RunConfig) -> None:
+    """Copy a finished twin's files into `folder` (whose lock the caller holds) as the run `config`.
 
     meta.json goes last: until it says complete the copy is not done, so a crash midway leaves a
-    checkpoint-less partial run, which the next launch trains afresh. The copy's config.json names
-    its own figure, and its meta.json says where it was copied from.
+    checkpoint-less partial run, which the next launch trains afresh. The copy's config.json holds
+    its own labels (figure, name, variant), and its meta.json says where it was copied from.
     """
     for path in sorted(source.rglob("*")):
         relative = path.relative_to(source)
@@ -399,8 +402,9 @@ def copy_run(source: Path, folder: Path, figure: str) -> None:
             continue
         (folder / relative).parent.mkdir(parents=True, exist_ok=True)
         atomic_write_bytes(folder / relative, path.read_bytes())
-    config = read_json(source / CONFIG_FILE)
-    atomic_write_json(folder / CONFIG_FILE, {**config, "config": {**config["config"], "figure": figure}})
+    recorded = read_json(source / CONFIG_FILE)
+    labels = {label: getattr(config, label) for label in LABELS}
+    atomic_write_json(folder / CONFIG_FILE, {**recorded, "config": {**recorded["config"], **labels}})
     meta = read_json(source / META_FILE)
     atomic_write_json(folder / META_FILE, {**meta, "copied_from": source.relative_to(paths.results_dir()).as_posix(),
                                            "copied_at": datetime.now(timezone.utc).isoformat(timespec="seconds")})

@@ -191,7 +191,14 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    _lazy("repro.report").write_report()
+    report = _lazy("repro.report")
+    if not args.figures:
+        if args.smoke:
+            raise ReproError("--smoke goes with FIG (one spec's smoke runs); `repro report` alone judges full and smoke runs")
+        report.write_report()
+        return 0
+    for spec in _specs(args.figures):
+        print(report.figure_summary(spec, smoke=args.smoke) + "\n")
     return 0
 
 
@@ -280,7 +287,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--smoke", action="store_true", help="plot the smoke runs (labelled as such)")
     p.set_defaults(handler=_cmd_plot)
 
-    p = commands.add_parser("report", help="write the report comparing results with the paper")
+    p = commands.add_parser(
+        "report", help="write the report comparing results with the paper; with FIG, print one spec's numbers",
+        description="Without FIG: judge the paper's claims from the cache into REPORT.md and REPORT.csv. With FIG "
+                    "(figure names or spec paths, studies too): print each one's final rewards and steps to "
+                    "threshold per curve, and every curve against the first, with 95%% CIs over seeds; "
+                    "REPORT.md is left alone.")
+    p.add_argument("figures", nargs="*", metavar="FIG", help="figure name (fig5), path of a spec file, or all")
+    p.add_argument("--smoke", action="store_true", help="with FIG: the shortened [smoke] runs")
     p.set_defaults(handler=_cmd_report)
 
     p = commands.add_parser("bench", help="measure training speed on this machine")

@@ -337,7 +337,7 @@ def _take_twin(run: _Run, display: "_Display") -> bool:
         with run_lock(run.folder):
             if {path.name for path in run.folder.iterdir()} - {LOCK_FILE}:  # another launch got here first
                 return False
-            copy_run(twin, run.folder, run.config.figure)
+            copy_run(twin, run.folder, run.config)
     except RunBusy:
         return False
     run.done_steps = run.config.steps

@@ -77,7 +77,7 @@ def curve_by(spec: Spec) -> str:
     """The spec's plot.curve_by, else the one grid axis with more than one value."""
     if "curve_by" in spec.plot:
         return str(spec.plot["curve_by"])
-    varying = {"gait": len(spec.gaits), "method": len(spec.methods), "k_b": len(spec.k_b)}
+    varying = {"gait": len(spec.gaits), "method": len(spec.methods), "k_b": len(spec.k_b), "variant": len(spec.variants)}
     return next((axis for axis in CURVE_BY if varying[axis] > 1), "method")
 
 
@@ -118,12 +118,13 @@ def load_curves(spec: Spec, smoke: bool) -> FigureRuns:
     """Every run of a curves spec: complete seeds grouped by curve, the others listed as missing."""
     axis = curve_by(spec)
     configs = expand(spec, smoke=smoke)
-    grouped: dict[tuple[str, str, float], list[RunConfig]] = {}
+    grouped: dict[tuple[str, str, float, str], list[RunConfig]] = {}
     for config in configs:
-        grouped.setdefault((config.gait, config.method, config.k_b), []).append(config)
+        grouped.setdefault((config.gait, config.method, config.k_b, config.variant), []).append(config)
     labels = [_label(members[0], axis) for members in grouped.values()]
     if len(set(labels)) < len(labels):  # other axes vary too: name every one
-        labels = [f"{m[0].gait}, {m[0].method}, k_b = {m[0].k_b:g}" for m in grouped.values()]
+        labels = [f"{m[0].gait}, {m[0].method}, k_b = {m[0].k_b:g}{f', {m[0].variant}' if m[0].variant else ''}"
+                  for m in grouped.values()]
     groups, missing, commits = [], [], set()
     for label, members in zip(labels, grouped.values()):
         seeds = []

@@ -18,7 +18,7 @@ from repro import adaptation, paths, stats
 from repro.cache import atomic_write_text
 from repro.errors import ReproError
 from repro.plots import FigureRanges, FigureRuns, SeedCurve, load_curves, load_ranges
-from repro.spec import load_spec
+from repro.spec import Spec, load_spec
 
 THRESHOLD_FRACTION = 0.8  # threshold = lowest start + 80% of the way to the best final reward
 SAME_TOL = 0.10  # "almost the same": final rewards within 10% of the figure's reward span
@@ -576,6 +576,34 @@ def _csv(results: list[tuple[Claim, Result]]) -> str:
         for row in rows or [["", "", "", "", "", ""]]:
             writer.writerow([claim.number, r.verdict, r.source, *row])
     return handle.getvalue()
+
+
+def figure_summary(spec: Spec, smoke: bool = False) -> str:
+    """One curves spec's numbers as REPORT.md tabulates them, and every curve against the first
+    (difference of final rewards, ratio of steps to threshold, 95% CIs over seeds): for studies,
+    which no claim judges. `repro report FIG` prints it and leaves REPORT.md alone."""
+    if spec.kind != "curves":
+        raise ReproError(f"{spec.path}: kind '{spec.kind}'; `repro report FIG` summarises specs of kind 'curves' "
+                         "(the ones that train); `repro report` alone judges the derived figures' claims")
+    runs = load_curves(spec, smoke)
+    if not runs.usable:
+        lacking = ", ".join(g.label for g in runs.groups if not g.seeds)
+        return f"### {spec.figure}{' (SHORTENED smoke runs)' if smoke else ''}: no complete run yet for {lacking} (`repro status`)"
+    s = figure_stats(runs)
+    lines = _figure_table(s)
+    first = runs.groups[0].label
+    base = s.groups[first]
+    if len(runs.groups) > 1:
+        lines += [f"| curve | final reward minus {first}'s | steps to threshold / {first}'s |", "|---|---|---|"]
+        for group in runs.groups[1:]:
+            g = s.groups[group.label]
+            diff = Measure("", float(g.final.mean() - base.final.mean()), stats.difference_ci(g.final, base.final))
+            ratio = Measure("", float(g.steps.mean() / base.steps.mean()), stats.ratio_ci(g.steps, base.steps))
+            bound = " (a bound: seeds that never reached the threshold count their last step)" if g.censored or base.censored else ""
+            lines.append(f"| {group.label} | {diff.text()} | {ratio.text()}{bound} |")
+        lines.append("")
+    lines += [f"not done, left out: {name}" for name in runs.missing]
+    return "\n".join(lines).rstrip()
 
 
 def write_report() -> None:

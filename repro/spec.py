@@ -21,14 +21,15 @@ METHODS = ("IML", "IML-RO", "INL", "INL-RO")
 FEEDBACK_ONLY = ("IML", "IML-RO")  # a = a_fb: k_b plays no part, so these expand once per seed
 FEEDBACK_ONLY_K_B = 1.0
 K_B_RANGE = (0.0, 2.0)  # paper Sec. IV.C: a_ff and a_fb are both in [-1, 1], so k_b in [0, 2]
-CURVE_BY = ("method", "k_b", "gait")
+CURVE_BY = ("method", "k_b", "gait", "variant")
 FULL_CHECKPOINT_EVERY = 100_000  # timesteps: at most ~100 s of work lost to a crash at ~1000 steps/s
 DEFAULT_SEEDS = 3
 DEFAULT_SMOKE_SEEDS = 1
+VARIANT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9.-]{0,31}")  # part of run folder names: no '_', '/' or spaces
 MAX_SEEDS = 1000  # far beyond any study; a typo of 10**9 seeds must fail here, not hang expanding the grid
 
 _CURVES_REQUIRED = {"title", "kind", "robot", "gaits", "methods", "k_b", "steps", "smoke"}
-_CURVES_OPTIONAL = {"reward", "seeds", "ppo", "plot"}
+_CURVES_OPTIONAL = {"reward", "seeds", "ppo", "variants", "plot"}
 _DERIVED_REQUIRED = {"title", "kind", "source"}
 _DERIVED_OPTIONAL = {"plot"}
 _SMOKE_REQUIRED = {"steps"}
@@ -68,8 +69,9 @@ PPO_CHOICES: dict[str, tuple[Any, ...]] = {
 class RunConfig:
     """Everything that decides one training run; its dict (minus figure and name) is the cache key.
 
-    `ppo` holds the fully merged settings (ppo.toml, then the spec's [ppo], then [smoke.ppo]), so a
-    run folder's config.json alone says how the run was trained.
+    `ppo` holds the fully merged settings (ppo.toml, then the spec's [ppo], its [variants.NAME],
+    then [smoke.ppo]), so a run folder's config.json alone says how the run was trained. `variant`
+    is a label like figure and name: what it changes is in `ppo`, so it is not part of the key.
     """
 
     figure: str
@@ -84,14 +86,17 @@ class RunConfig:
     ppo: dict[str, Any]
     smoke: bool
     checkpoint_every: int
+    variant: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "RunConfig":
-        """Inverse of to_dict; a dict with missing or extra fields raises ValueError (a stale file)."""
+        """Inverse of to_dict; a dict with missing or extra fields raises ValueError (a stale file).
+        A missing `variant` is "": folders written before specs had [variants] lack it."""
         names = {f.name for f in fields(cls)}
+        data = {"variant": "", **data}
         if set(data) != names:
             raise ValueError(f"run config fields {sorted(data)} differ from {sorted(names)}")
         return cls(**{**data, "k_b": float(data["k_b"]), "ppo": dict(data["ppo"])})
@@ -104,6 +109,16 @@ class Smoke:
     steps: int
     seeds: int
     ppo: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One [variants.NAME] table of a spec: PPO settings layered on its [ppo], one more grid axis,
+    so that a study compares settings side by side in one spec (one curve per variant)."""
+
+    name: str
+    ppo: dict[str, Any]
+    smoke_ppo: dict[str, Any]
 
 
 @dataclass(frozen=True)
@@ -125,6 +140,7 @@ class Spec:
     seeds: int = DEFAULT_SEEDS
     ppo: dict[str, Any] | None = None
     smoke: Smoke | None = None
+    variants: tuple[Variant, ...] = ()
     sources: tuple["Spec", ...] = ()
 
 
@@ -198,10 +214,34 @@ def _load(path: Path, chain: tuple[Path, ...]) -> Spec:
     _check_steps(where, "steps", steps, ppo)
     seeds = _count(where, "seeds", raw.get("seeds", DEFAULT_SEEDS), MAX_SEEDS)
     smoke = _smoke(where, raw["smoke"], ppo)
+    variants = _variants(where, raw["variants"], ppo, steps, smoke.steps, raw["smoke"].get("ppo", {})) if "variants" in raw else ()
+    if plot.get("curve_by") == "variant" and not variants:
+        raise ReproError(f"{where}: [plot] key 'curve_by' = 'variant' but the spec has no [variants.NAME] tables; "
+                         f"allowed: {', '.join(a for a in CURVE_BY if a != 'variant')}, or add [variants]")
     return Spec(
         figure=path.stem, path=path, title=title, kind=kind, plot=plot, robot=robot, gaits=gaits,
-        methods=methods, k_b=k_b, reward=reward, steps=steps, seeds=seeds, ppo=ppo, smoke=smoke,
+        methods=methods, k_b=k_b, reward=reward, steps=steps, seeds=seeds, ppo=ppo, smoke=smoke, variants=variants,
     )
+
+
+def _variants(where: str, value: Any, ppo: dict[str, Any], steps: int, smoke_steps: int,
+              smoke_overrides: dict[str, Any]) -> tuple[Variant, ...]:
+    """[variants.NAME] tables: each one's PPO settings over [ppo], and its smoke settings under [smoke.ppo]."""
+    if not isinstance(value, dict) or not value or not all(isinstance(v, dict) for v in value.values()):
+        raise ReproError(f"{where}: key 'variants' = {value!r}; allowed: one or more tables [variants.NAME] "
+                         "of PPO settings, e.g. [variants.bf16] with matmul_precision = 'bfloat16'")
+    variants = []
+    for name, overrides in value.items():
+        table = f"variants.{name}"
+        if not VARIANT_NAME.fullmatch(name):
+            raise ReproError(f"{where}: [{table}] name {name!r}; allowed: 1-32 letters, digits, '.' or '-' "
+                             "(it becomes part of run folder names), starting with a letter or digit")
+        variant_ppo = merge_ppo(where, table, ppo, overrides)
+        _check_steps(f"{where}: [{table}]", "steps", steps, variant_ppo)
+        smoke_ppo = merge_ppo(where, "smoke.ppo", variant_ppo, smoke_overrides)
+        _check_steps(f"{where}: [smoke] with [{table}]", "steps", smoke_steps, smoke_ppo)
+        variants.append(Variant(name, variant_ppo, smoke_ppo))
+    return tuple(variants)
 
 
 def _sources(where: str, path: Path, value: Any, chain: tuple[Path, ...]) -> tuple[Spec, ...]:
@@ -402,14 +442,15 @@ def _ppo_value(where: str, key: str, value: Any, default: Any) -> Any:
     return list(value)
 
 
-def run_name(method: str, k_b: float, gait: str, seed: int, smoke: bool) -> str:
-    """Readable run name, e.g. INL_kb0.5_biped_stepping_s0; IML runs carry no k_b (it is unused)."""
+def run_name(method: str, k_b: float, gait: str, seed: int, smoke: bool, variant: str = "") -> str:
+    """Readable run name, e.g. INL_kb0.5_biped_stepping_s0 (INL_kb0.5_biped_stepping_bf16_s0 for
+    variant bf16); IML runs carry no k_b (it is unused)."""
     kb = "" if method in FEEDBACK_ONLY else f"_kb{k_b:g}"
-    return f"{method}{kb}_{gait}_s{seed}{'_smoke' if smoke else ''}"
+    return f"{method}{kb}_{gait}{f'_{variant}' if variant else ''}_s{seed}{'_smoke' if smoke else ''}"
 
 
 def expand(spec: Spec, smoke: bool = False, seeds: int | None = None) -> list[RunConfig]:
-    """The grid gaits x methods x k_b x seeds as RunConfigs; derived specs give their sources' runs.
+    """The grid gaits x methods x k_b x variants x seeds as RunConfigs; derived specs give their sources' runs.
 
     `seeds` overrides the spec's seed count (seeds 0..n-1). IML/IML-RO expand once per gait and
     seed with k_b recorded as 1.0, since their action is a = a_fb.
@@ -418,12 +459,12 @@ def expand(spec: Spec, smoke: bool = False, seeds: int | None = None) -> list[Ru
         return [run for source in spec.sources for run in expand(source, smoke, seeds)]
     assert spec.ppo is not None and spec.smoke is not None
     if smoke:
-        steps, n_seeds, ppo = spec.smoke.steps, spec.smoke.seeds, spec.smoke.ppo
-        checkpoint_every = ppo["buffer_size"]
+        steps, n_seeds = spec.smoke.steps, spec.smoke.seeds
     else:
-        steps, n_seeds, ppo, checkpoint_every = spec.steps, spec.seeds, spec.ppo, FULL_CHECKPOINT_EVERY
+        steps, n_seeds = spec.steps, spec.seeds
     if seeds is not None:
         n_seeds = seeds
+    variants = spec.variants or (Variant("", spec.ppo, spec.smoke.ppo),)
     from repro.feedforward import load_gait
 
     runs = []
@@ -431,12 +472,16 @@ def expand(spec: Spec, smoke: bool = False, seeds: int | None = None) -> list[Ru
         reward = spec.reward or load_gait(gait).reward
         for method in spec.methods:
             for k_b in (FEEDBACK_ONLY_K_B,) if method in FEEDBACK_ONLY else spec.k_b:
-                for seed in range(n_seeds):
-                    runs.append(
-                        RunConfig(
-                            figure=spec.figure, name=run_name(method, k_b, gait, seed, smoke), robot=spec.robot,
-                            gait=gait, method=method, k_b=k_b, reward=reward, steps=steps, seed=seed,
-                            ppo=dict(ppo), smoke=smoke, checkpoint_every=checkpoint_every,
+                for variant in variants:
+                    ppo = variant.smoke_ppo if smoke else variant.ppo
+                    checkpoint_every = ppo["buffer_size"] if smoke else FULL_CHECKPOINT_EVERY
+                    for seed in range(n_seeds):
+                        runs.append(
+                            RunConfig(
+                                figure=spec.figure, name=run_name(method, k_b, gait, seed, smoke, variant.name),
+                                robot=spec.robot, gait=gait, method=method, k_b=k_b, reward=reward, steps=steps,
+                                seed=seed, ppo=dict(ppo), smoke=smoke, checkpoint_every=checkpoint_every,
+                                variant=variant.name,
+                            )
                         )
-                    )
     return runs

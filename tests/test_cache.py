@@ -32,7 +32,7 @@ CURVE_HEADER = "timesteps,ep_rew_mean,ep_rew_std,ep_len_mean,episodes,failures,w
 def test_same_config_same_key_and_labels_do_not_count() -> None:
     again = expand(load_spec("fig7"), smoke=True)[0]
     assert run_key(again) == run_key(CONFIG)
-    relabelled = dataclasses.replace(CONFIG, figure="mine", name="renamed")
+    relabelled = dataclasses.replace(CONFIG, figure="mine", name="renamed", variant="float32")
     assert run_key(relabelled) == run_key(CONFIG)
     assert run_dir(CONFIG).name == f"{CONFIG.name}-{run_key(CONFIG)[:12]}"
 

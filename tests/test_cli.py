@@ -17,7 +17,8 @@ import pytest
 
 from repro.cache import run_dir
 from repro.paths import ROOT
-from repro.spec import expand, load_spec
+from repro.plots import load_curves
+from repro.spec import RunConfig, expand, load_spec
 
 from conftest import SPEC
 
@@ -198,6 +199,30 @@ def test_a_run_another_figure_already_trained_is_copied_not_retrained(tmp_path: 
     assert not (copy / "ckpt").exists()
     again = repro("run", str(second), "--smoke")
     assert "copied" not in again.stdout and f"cache hit   second/INL_kb0.5_biped_stepping_s0_smoke: 1,024 steps in {copy}" in again.stdout
+
+
+def test_a_variant_trains_once_per_setting_and_reuses_an_identical_run_of_another_name(tmp_path: Path, repro) -> None:
+    """[variants.NAME] runs carry the variant in their name; one whose settings equal another figure's run
+    (here: float32, the default) is copied from it by key, the other one trains."""
+    plain, study = tmp_path / "plain.toml", tmp_path / "study.toml"
+    plain.write_text(SPEC.format(steps=1024))
+    study.write_text(SPEC.format(steps=1024) + '\n[variants.float32]\nmatmul_precision = "float32"\n'
+                     '\n[variants.lr1e-4]\nlearning_rate = 1e-4\n')
+    assert repro("run", str(plain), "--smoke").returncode == 0
+    result = repro("run", str(study), "--smoke")
+    assert result.returncode == 0 and "2 runs: 1 cache hit, 1 trained" in result.stdout, result.stdout
+    (source,) = (run_dir(c) for c in expand(load_spec(str(plain)), smoke=True))
+    same, other = expand(load_spec(str(study)), smoke=True)
+    assert (same.name, other.name) == ("INL_kb0.5_biped_stepping_float32_s0_smoke", "INL_kb0.5_biped_stepping_lr1e-4_s0_smoke")
+    assert f"cache hit   study/{same.name}: copied from {source}" in result.stdout
+    recorded = json.loads((run_dir(same) / "config.json").read_text())["config"]
+    assert RunConfig.from_dict(recorded) == same  # the copy carries its own figure, name and variant
+    assert (run_dir(same) / "curve.csv").read_text() == (source / "curve.csv").read_text()
+    trained = json.loads((run_dir(other) / "config.json").read_text())["config"]
+    assert trained["variant"] == "lr1e-4" and trained["ppo"]["learning_rate"] == 1e-4
+    plotted = repro("plot", str(study), "--smoke")
+    assert plotted.returncode == 0, plotted.stdout + plotted.stderr
+    assert [g.label for g in load_curves(load_spec(str(study)), smoke=True).groups] == ["float32", "lr1e-4"]
 
 
 def test_one_launch_trains_a_run_two_figures_share_once(tmp_path: Path, repro) -> None:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import SPEC
 from test_plots import ramp, rows, write_range, write_run
 
 from repro import paths, report
@@ -233,3 +234,22 @@ def test_cli_report_keeps_the_report_when_no_run_is_current(repro, tmp_path: Pat
     assert done.returncode == 0, done.stderr
     assert f"kept {figures / 'REPORT.md'}" in done.stdout
     assert (figures / "REPORT.md").read_text() == "judged before" and not (figures / "REPORT.csv").exists()
+
+
+def test_cli_report_fig_prints_a_study_curve_by_curve_against_the_first(repro, tmp_path: Path) -> None:
+    """`repro report SPEC` for a study no claim judges: flat curves whose numbers are known by hand."""
+    spec = tmp_path / "study.toml"
+    spec.write_text(SPEC.format(steps="4096\nseeds = 2") + '\n[variants.a]\nlearning_rate = 1e-4\n\n[variants.b]\nlearning_rate = 2e-4\n')
+    finals = {("a", 0): 100.0, ("a", 1): 200.0, ("b", 0): 300.0, ("b", 1): 500.0}
+    for config in expand(load_spec(str(spec)), smoke=True):
+        write_run(config, [finals[config.variant, config.seed]] * 4)
+    (tmp_path / "figures").mkdir()
+    done = repro("report", str(spec), "--smoke")
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0] == "### study (SHORTENED smoke runs)"
+    assert "| a | 2 | 150 (95% CI [100, 200])" in done.stdout  # seed means of 100 and 200
+    (row,) = [line for line in lines if line.startswith("| b | 250 (95% CI [")]
+    low, high = (float(x) for x in row.split("[")[1].split("]")[0].split(", "))
+    assert 100 <= low < 250 < high <= 400  # a resampled mean lies in [100, 200], b's in [300, 500]
+    assert not list((tmp_path / "figures").iterdir()), "REPORT.md is left alone"

@@ -86,6 +86,18 @@ BAD = {
     "ppo number beyond float": (("learning_rate = 1e-4", "ent_coef = 1" + "0" * 400), ["'ent_coef'", "a finite number"]),
     "ppo layer widths": (("learning_rate = 1e-4", "actor_hidden = [512, 0]"), ["'actor_hidden'", "[512, 0]", "layer widths"]),
     "ppo float for int": (("learning_rate = 1e-4", "n_epochs = 2.5"), ["'n_epochs'", "2.5", "a whole number"]),
+    "variant unknown key": (("[plot]", "[variants.fast]\nlearnin_rate = 1e-3\n\n[plot]"),
+                            ["[variants.fast]", "'learnin_rate'", "did you mean 'learning_rate'"]),
+    "variant bad name": (("[plot]", '[variants."a_b"]\nlearning_rate = 1e-3\n\n[plot]'),
+                         ["[variants.a_b]", "'a_b'", "letters, digits, '.' or '-'", "run folder names"]),
+    "variant batch > buffer": (("[plot]", "[variants.big]\nbatch_size = 40960\n\n[plot]"),
+                               ["[variants.big]", "batch_size = 40960", "buffer_size = 20480"]),
+    "variant wrong type": (("[plot]", '[variants.bf]\nmatmul_precision = "bf16"\n\n[plot]'),
+                           ["[variants.bf]", "'matmul_precision'", "'bf16'", "float32, bfloat16"]),
+    "variants not tables": (("seeds = 2", "seeds = 2\nvariants = 3"), ["'variants'", "3", "[variants.NAME]"]),
+    "empty variants": (("seeds = 2", "seeds = 2\nvariants = {}"), ["'variants'", "{}", "one or more tables"]),
+    "curve_by variant without variants": (('curve_by = "method"', 'curve_by = "variant"'),
+                                          ["'curve_by'", "'variant'", "no [variants.NAME] tables"]),
     "ppo learning rate overflowing torch": (("learning_rate = 1e-4", "learning_rate = 1e38"),
                                             ["'learning_rate'", "1e+38", "[1e-12, 1000.0]"]),
 }
@@ -184,6 +196,33 @@ def test_ppo_is_fully_merged_and_smoke_shrinks_it(tmp_path: Path) -> None:
     assert smoke.name.endswith("_smoke") and not full.name.endswith("_smoke")
 
 
+VARIANTS = GOOD.replace("[plot]", """[variants.slow]
+learning_rate = 3e-5
+
+[variants.bf16]
+matmul_precision = "bfloat16"
+batch_size = 512
+
+[plot]""").replace('curve_by = "method"', 'curve_by = "variant"')
+
+
+def test_variants_are_a_grid_axis_layered_between_ppo_and_smoke(tmp_path: Path) -> None:
+    defaults = load_ppo_defaults()
+    spec = load_spec(str(write(tmp_path, VARIANTS)))
+    full, smoke = expand(spec), expand(spec, smoke=True)
+    assert len(full) == (1 * 2) * 2 * 2 + (1 * 1) * 2 * 2  # INL: 2 k_b x 2 variants x 2 seeds; IML: 2 variants x 2 seeds
+    by_name = {c.name: c for c in full}
+    slow, bf16 = by_name["INL_kb0.1_biped_walk_slow_s0"], by_name["IML_biped_walk_bf16_s1"]
+    assert (slow.variant, bf16.variant) == ("slow", "bf16")
+    assert slow.ppo == {**defaults, "learning_rate": 3e-5}  # the variant replaces the spec's 1e-4
+    assert bf16.ppo == {**defaults, "learning_rate": 1e-4, "matmul_precision": "bfloat16", "batch_size": 512}
+    smoke_bf16 = next(c for c in smoke if c.name == "IML_biped_walk_bf16_s0_smoke")
+    assert smoke_bf16.ppo == {**defaults, "learning_rate": 1e-4, "matmul_precision": "bfloat16",
+                              "buffer_size": 1024, "batch_size": 256}  # [smoke.ppo] has the last word
+    assert len(smoke) == 3 * 2 and {c.variant for c in smoke} == {"slow", "bf16"}
+    assert RunConfig.from_dict(bf16.to_dict()) == bf16
+
+
 def test_run_config_round_trips_and_rejects_stale_dicts() -> None:
     config = expand(load_spec("fig7"))[0]
     data = config.to_dict()
@@ -192,3 +231,5 @@ def test_run_config_round_trips_and_rejects_stale_dicts() -> None:
         RunConfig.from_dict({**data, "extra": 1})
     with pytest.raises(ValueError):
         RunConfig.from_dict({k: v for k, v in data.items() if k != "seed"})
+    older = {k: v for k, v in data.items() if k != "variant"}  # a config.json written before [variants]
+    assert RunConfig.from_dict(older) == config and config.variant == ""
