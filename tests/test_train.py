@@ -163,6 +163,49 @@ def test_mlagents_variant_trains_keeps_its_settings_and_scales_the_mean(tmp_path
     assert _learned(mlagents_curve) != _learned(read_curve(tmp_path / "sb3" / "curve.csv"))
 
 
+def test_bfloat16_gradient_error_is_far_below_the_minibatch_noise_ppo_already_has(tmp_path: Path) -> None:
+    """Why a bfloat16 update may learn as float32 does: through the real update, on a real rollout
+    (biped stepping INL) at the paper's minibatch of 2048, bfloat16 turns each network's gradient by
+    well under 1 % (bfloat16 keeps ~3 digits), and the actor's by under 5 % of the turn between two
+    float32 minibatches' gradients, the sampling noise PPO already has (measured: ~0.5 % against
+    ~110-145 %). The critic's minibatch gradients can agree closely (an untrained critic is off the
+    same way on every sample), so for it only the first bound is asserted."""
+    from repro import train as train_module
+
+    torch.set_num_threads(1)  # as train() runs: two threads beside other processes make the rollout 10x slower
+    fig5 = next(c for c in expand(load_spec("fig5"), smoke=True) if c.method == "INL")
+    buffer = 4 * 2048
+    config = dataclasses.replace(fig5, steps=buffer, ppo={
+        **fig5.ppo, "buffer_size": buffer, "batch_size": 2048, "n_epochs": 1, "learning_rate": 1e-12})
+    model = train_module.build_model(config, train_module.make_env(config), tmp_path / "tb")
+    _, callback = model._setup_learn(buffer)
+    model.collect_rollouts(model.env, callback, model.rollout_buffer, model.n_steps)
+    critic = {name for name, _ in model.policy.named_parameters() if "value" in name}
+    directions: dict[str, list[tuple[torch.Tensor, torch.Tensor]]] = {}
+
+    def unit(grads: list[torch.Tensor]) -> torch.Tensor:
+        grad = torch.cat([g.flatten() for g in grads])
+        return grad / grad.norm()
+
+    def record(optimizer: torch.optim.Optimizer, args: tuple, kwargs: dict) -> None:
+        named = list(model.policy.named_parameters())
+        directions[model.matmul_precision].append((unit([p.grad for n, p in named if n not in critic]),
+                                                   unit([p.grad for n, p in named if n in critic])))
+
+    model.policy.optimizer.register_step_pre_hook(record)
+    for precision in ("float32", "bfloat16"):  # lr 1e-12: the weights stay put between minibatches
+        model.matmul_precision, directions[precision] = precision, []
+        np.random.seed(0)  # RolloutBuffer.get shuffles with numpy: the same minibatches for both
+        model.train()
+    for net in (0, 1):  # actor, critic
+        exact, rounded = (torch.stack([d[net] for d in directions[p]]) for p in ("float32", "bfloat16"))
+        rounding = (rounded - exact).norm(dim=1)
+        assert len(exact) == 4 and (rounding > 0).all() and rounding.max() < 0.01, rounding
+        if net == 0:
+            sampling = (exact - exact.roll(1, dims=0)).norm(dim=1)  # minibatch i against minibatch i - 1
+            assert rounding.max() < 0.05 * sampling.min(), (rounding, sampling)
+
+
 def test_bfloat16_update_rounds_at_bfloat16_and_agrees_with_the_float32_rollout(tmp_path: Path, smoke_config) -> None:
     """matmul_precision bfloat16: the networks' outputs differ from float32 at bfloat16's precision
     (so autocast is on), and the float32 rollout and the bfloat16 update agree about the policy (one
