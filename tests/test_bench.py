@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from repro.spec import load_ppo_defaults
+
 
 def test_quick_bench_writes_both_robots_with_consistent_columns(tmp_path: Path, repro) -> None:
     results = tmp_path / "results"
@@ -21,7 +23,9 @@ def test_quick_bench_writes_both_robots_with_consistent_columns(tmp_path: Path, 
     rows = {(row["robot"], row["matmul_precision"]): row for row in csv.DictReader(out.open())}
     assert set(rows) == {(robot, precision) for robot in ("a1", "biped") for precision in ("float32", "bfloat16")}
     lines = [line for line in done.stdout.splitlines() if line.startswith(("a1 ", "biped "))]
-    assert [line.split()[:2] for line in lines] == [["a1", "float32"], ["a1", "bfloat16"], ["biped", "float32"], ["biped", "bfloat16"]]
+    default = load_ppo_defaults()["matmul_precision"]
+    other = next(p for p in ("float32", "bfloat16") if p != default)
+    assert [line.split()[:2] for line in lines] == [[robot, p] for robot in ("a1", "biped") for p in (default, other)]
     for (robot, precision), row in rows.items():
         env, training = float(row["env_steps_per_s"]), float(row["train_steps_per_s"])
         assert float(row["physics_calls_per_s"]) > env > 0 and training > 0, row

@@ -58,7 +58,8 @@ def test_our_rollout_loop_and_update_do_exactly_what_sb3s_do(tmp_path: Path, smo
     """InstructionPPO's rollout and update against SB3's own collect_rollouts (with Monitor-wrapped
     envs) and PPO.train, same seed, two PPO iterations over falls, time-limit truncations (value
     bootstrap) and auto-resets: the buffer, GAE returns, the updated weights, the logged losses and
-    the episode stats are identical."""
+    the episode stats are identical (in float32, SB3's precision; the bfloat16 update differs from it
+    at bfloat16's precision, tested below)."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -66,7 +67,7 @@ def test_our_rollout_loop_and_update_do_exactly_what_sb3s_do(tmp_path: Path, smo
     from repro import train as train_module
     from repro.env import InstructionEnv
 
-    config = dataclasses.replace(smoke_config, ppo={**smoke_config.ppo, "n_envs": 4})
+    config = dataclasses.replace(smoke_config, ppo={**smoke_config.ppo, "n_envs": 4, "matmul_precision": "float32"})
     limit = 30  # IML-RO episodes last ~37 steps: some fall before 30, the others are truncated at 30
 
     def envs(wrap):
