@@ -11,7 +11,8 @@ measures, on the whole rollout:
   the joint range, Eq. 8);
 - kl: KL(rollout policy || current policy), the estimate mean((r - 1) - log r) over the rollout's
   own actions (always >= 0);
-- outside_clip: the fraction of the rollout's samples with |r - 1| > clip_range;
+- outside_clip: the fraction of the rollout's samples with |r - 1| > clip_range (of its samples'
+  action dimensions for a run with ratio = "per_dim", which clips one ratio per dimension);
 and, for that step's minibatch, the actor's and the critic's gradient norms before SB3 scales the
 whole gradient down to max_grad_norm, and that scale.
 Output: a table, and results/probes/<figure>_<run>-<key>.csv with a .json beside it (command,
@@ -74,6 +75,14 @@ def _squared_norm_hooks(parameters: list[torch.nn.Parameter], total: list[float]
         parameter.register_hook(add)
 
 
+def outside_clip(log_p_now: torch.Tensor, log_p_0: torch.Tensor, clip_range: float, per_dim: bool) -> float:
+    """Share of the ratios the update clips that lie outside [1 - clip_range, 1 + clip_range]:
+    one per sample (the joint ratio), or one per sample and action dimension (ratio = "per_dim").
+    Arguments are per-dimension log-probabilities of the rollout's actions, now and at the start."""
+    log_ratio = log_p_now - log_p_0 if per_dim else (log_p_now - log_p_0).sum(-1)
+    return float((torch.expm1(log_ratio).abs() > clip_range).float().mean())
+
+
 def _step_recorder(model: InstructionPPO, rows: list[dict[str, Any]]) -> Callable[..., None]:
     """An optimizer post-step hook that appends one row per Adam step."""
     policy, buffer = model.policy, model.rollout_buffer
@@ -81,7 +90,8 @@ def _step_recorder(model: InstructionPPO, rows: list[dict[str, Any]]) -> Callabl
     actions = torch.as_tensor(buffer.actions.reshape(-1, buffer.action_dim))
     with torch.no_grad():
         start = policy.get_distribution(obs).distribution
-        mean_0, log_p_0 = start.mean.clone(), start.log_prob(actions).sum(-1)
+        mean_0, log_p_0_dims = start.mean.clone(), start.log_prob(actions)
+        log_p_0 = log_p_0_dims.sum(-1)
     per_epoch = math.ceil(buffer.buffer_size * buffer.n_envs / model.batch_size)
     clip_range = model.clip_range(1.0)
     actor = [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters(), policy.log_std]
@@ -93,9 +103,10 @@ def _step_recorder(model: InstructionPPO, rows: list[dict[str, Any]]) -> Callabl
     def record(optimizer: torch.optim.Optimizer, args: Any, kwargs: Any) -> None:
         with torch.no_grad():
             now = policy.get_distribution(obs).distribution
-            log_ratio = now.log_prob(actions).sum(-1) - log_p_0
+            log_p_dims = now.log_prob(actions)
+            log_ratio = log_p_dims.sum(-1) - log_p_0
             change = float((now.mean - mean_0).abs().mean())
-            outside = float((torch.expm1(log_ratio).abs() > clip_range).float().mean())
+            outside = outside_clip(log_p_dims, log_p_0_dims, clip_range, per_dim=model.ratio == "per_dim")
             std = float(policy.log_std.exp().mean())
         norm = math.sqrt(actor_sq[0] + critic_sq[0])
         step = len(rows)

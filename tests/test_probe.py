@@ -10,7 +10,7 @@ import torch
 from stable_baselines3 import PPO
 
 from repro.cache import read_curve
-from repro.probe import COLUMNS, find_run, kl_estimate, probe
+from repro.probe import COLUMNS, find_run, kl_estimate, outside_clip, probe
 
 from conftest import SPEC as ONE_RUN_SPEC
 
@@ -22,6 +22,15 @@ def test_kl_estimate_by_hand() -> None:
     # log ratios 0 and ln 2: terms (1 - 1 - 0) = 0 and (2 - 1 - ln 2) = 0.30685; mean 0.15343
     assert kl_estimate(torch.tensor([0.0, math.log(2.0)])) == pytest.approx((1 - math.log(2.0)) / 2, abs=1e-7)
     assert kl_estimate(torch.tensor([-3.0, 0.5, 2.0])) > 0  # never negative, whatever the signs
+
+
+def test_outside_clip_counts_the_ratios_the_update_clips() -> None:
+    # one sample, log ratios +0.3 and -0.3 per dimension: r = 1.350 and 0.741 (both outside [0.8, 1.2]);
+    # jointly they cancel, r = 1 (inside); a second sample with r = 1.1 per dimension: 1.21 jointly (outside)
+    now = torch.tensor([[0.3, -0.3], [math.log(1.1), math.log(1.1)]])
+    start = torch.zeros_like(now)
+    assert outside_clip(now, start, 0.2, per_dim=True) == pytest.approx(2 / 4)
+    assert outside_clip(now, start, 0.2, per_dim=False) == pytest.approx(1 / 2)
 
 
 def test_probe_is_the_first_update_of_the_run_repro_run_trains(tmp_path: Path, repro) -> None:
