@@ -14,6 +14,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable
@@ -80,6 +81,10 @@ BACKENDS: dict[str, Callable[..., Backend]] = {"local": LocalBackend, "ray": _ra
 # --- the worker side -----------------------------------------------------------------------------
 
 _worker = {"in_run": False, "interrupted": False}
+_worker_idle = threading.Event()  # set while no train_one call is under way
+_worker_idle.set()
+LAUNCHER_POLL_S = 1.0
+ORPHAN_GRACE_S = 120.0  # for an orphaned worker's run to finish its checkpoint and meta.json writes
 
 
 def single_torch_thread() -> None:
@@ -93,10 +98,24 @@ def single_torch_thread() -> None:
 
 
 def _init_worker() -> None:
-    """One BLAS/torch thread per run (runs are the parallelism); Ctrl-C handled by _on_sigint."""
+    """One BLAS/torch thread per run (runs are the parallelism); Ctrl-C and SIGTERM handled by
+    _on_sigint; a watchdog stops the worker when its launcher dies."""
     single_torch_thread()
     if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:  # nohup-style launches stay immune
         signal.signal(signal.SIGINT, _on_sigint)
+    signal.signal(signal.SIGTERM, _on_sigint)
+    threading.Thread(target=_exit_with_launcher, args=(os.getppid(),), daemon=True).start()
+
+
+def _exit_with_launcher(launcher: int) -> None:
+    """A launcher killed with kill -9 forwards no Ctrl-C, and its orphaned worker would train on,
+    then wait for work forever (holding ~1 GB): stop the run as Ctrl-C does, let it record that
+    in meta.json, and exit."""
+    while os.getppid() == launcher:
+        time.sleep(LAUNCHER_POLL_S)
+    os.kill(os.getpid(), signal.SIGTERM)
+    _worker_idle.wait(ORPHAN_GRACE_S)
+    os._exit(130)
 
 
 def _on_sigint(signum: int, frame: Any) -> None:
@@ -116,6 +135,7 @@ def train_one(config_dict: dict[str, Any], folder: str, meta_base: dict[str, Any
     outcome = {"name": config.name, "figure": config.figure, "folder": folder}
     if _worker["interrupted"]:
         return {**outcome, "status": "interrupted", "message": "not started"}
+    _worker_idle.clear()
     try:
         with run_lock(run):
             verdict, rolled_back, resumes_at = settle(run, force)
@@ -124,6 +144,8 @@ def train_one(config_dict: dict[str, Any], folder: str, meta_base: dict[str, Any
             return _attempt(config, run, meta_base, outcome, resumes_at, rolled_back)
     except RunBusy as exc:
         return {**outcome, "status": "busy", "message": str(exc)}
+    finally:
+        _worker_idle.set()
 
 
 def settle(run: Path, force: bool) -> tuple[dict[str, str] | None, list[str], int]:

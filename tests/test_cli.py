@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from repro.cache import run_dir
+from repro.cache import run_dir, run_state
 from repro.paths import ROOT
 from repro.plots import load_curves
 from repro.spec import RunConfig, expand, load_spec
@@ -90,6 +90,29 @@ def test_ctrl_c_stops_records_interrupted_and_says_how_to_resume(tmp_path: Path)
     assert runner.returncode == 130
     assert f"Resume with: repro run {spec} --smoke --jobs 1" in out and "Traceback" not in out + err
     assert json.loads((folder / "meta.json").read_text())["status"] == "interrupted"
+
+
+def test_a_worker_whose_launcher_is_killed_stops_its_run_cleanly_and_exits(tmp_path: Path, repro) -> None:
+    """kill -9 of the launcher alone (not its process group): no one forwards a Ctrl-C, yet its worker
+    stops the run at a checkpoint, records it as interrupted, releases the lock and exits."""
+    spec = tmp_path / "orphan.toml"
+    spec.write_text(SPEC.format(steps=102400))
+    folder = run_dir(expand(load_spec(str(spec)), smoke=True)[0])
+    runner = _start_and_wait_for_a_checkpoint(spec, folder)
+    worker = json.loads((folder / "meta.json").read_text())["pid"]
+    assert worker != runner.pid
+    os.kill(runner.pid, signal.SIGKILL)
+    runner.wait(timeout=30)
+    runner.stdout.close(), runner.stderr.close()  # (an orphaned worker would hold their other ends open)
+    deadline = time.monotonic() + 150
+    while Path(f"/proc/{worker}").exists() and Path(f"/proc/{worker}/stat").read_text().split()[2] != "Z":
+        assert time.monotonic() < deadline, "the orphaned worker is still alive"
+        time.sleep(0.2)
+    meta = json.loads((folder / "meta.json").read_text())
+    assert meta["status"] == "interrupted" and meta["pid"] == worker
+    status = repro("status").stdout
+    assert "(interrupted)" in status and "running (pid" not in status, status
+    assert 0 < run_state(folder).resumes_at < 102400, "it resumes from its checkpoint"
 
 
 def test_corrupt_run_is_reported_others_still_train_and_force_retrains(tmp_path: Path, repro) -> None:
