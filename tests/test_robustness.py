@@ -129,6 +129,33 @@ def test_bad_gait_and_robot_files_exit_2_naming_file_key_value(case: str, data_c
         assert part in message, f"{part!r} not in {message!r}"
 
 
+@pytest.mark.parametrize(("old", "new", "expected"), [
+    ("velocity_walk = 1.0", "velocity_wlak = 1.0", ["[walk]", "unknown term 'velocity_wlak'", "did you mean 'velocity_walk'",
+                                                    "terms: mimic, alive, balance"]),
+    ("velocity_walk = 1.0", 'velocity_walk = "high"', ["[walk]", "'velocity_walk'", "'high'", "a finite number"]),
+    ("velocity_walk = 1.0", "velocity_walk = nan", ["[walk]", "'velocity_walk'", "nan", "a finite number"]),
+], ids=["unknown term", "weight not a number", "weight nan"])
+def test_a_bad_reward_mix_file_exits_2_naming_file_mix_and_term(old: str, new: str, expected: list[str], tmp_path: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch, capsys) -> None:
+    from repro import rewards
+
+    copy = tmp_path / "rewards.toml"
+    text = rewards.REWARDS_FILE.read_text()
+    assert old in text
+    copy.write_text(text.replace(old, new, 1))
+    monkeypatch.setattr(rewards, "REWARDS_FILE", copy)
+    rewards._mixes.cache_clear()
+    load_gait.cache_clear()
+    try:
+        code, message = _main(capsys, "gait", "list")
+    finally:
+        rewards._mixes.cache_clear()
+        load_gait.cache_clear()
+    assert code == 2 and "\n" not in message and message.startswith(f"repro: error: {copy}: ")
+    for part in expected:
+        assert part in message, f"{part!r} not in {message!r}"
+
+
 def test_a_spec_using_a_bad_gait_file_names_the_spec_and_the_gait_file(data_copy, tmp_path: Path, capsys) -> None:
     gait = data_copy("GAITS_DIR", "biped_stepping", "period_s = ", "period_s = -")
     spec = tmp_path / "uses_bad_gait.toml"
