@@ -111,10 +111,11 @@ def _cmd_status(args: argparse.Namespace) -> int:
     folders = run_folders()
     if not folders:
         print("no runs under results/ yet")
-    for folder in folders:
+    names = [f"{folder.parent.name}/{folder.name}" for folder in folders]
+    width = max(map(len, names), default=0)  # one column whatever the figure or study name's length
+    for name, folder in zip(names, folders):
         state = run_state(folder)
-        print(f"{folder.parent.name}/{folder.name:<60} {_describe(folder, state)}{_labels(folder, state)}"
-              f"{_failure(state, '    ')}")
+        print(f"{name:<{width}}  {_describe(folder, state)}{_labels(folder, state)}{_failure(state, '    ')}")
     return 0
 
 

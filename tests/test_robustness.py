@@ -628,9 +628,12 @@ def test_corrupt_finished_runs_are_reported_never_plotted_and_kept(tmp_path: Pat
     before = {p: p.read_bytes() for f in folders for p in f.rglob("*")  if p.is_file()}
 
     status = repro("status").stdout
-    assert f"{torn.name:<60} corrupt (curve.csv: last line is cut off)" in status
-    assert f"{garbage.name:<60} corrupt (meta.json: Expecting value" in status
-    assert f"{good.name:<60} done" in status
+    lines = {line.split()[0]: line for line in status.splitlines()}
+    assert set(lines) == {f"damaged/{f.name}" for f in folders}
+    assert len({line.index(line.split()[1]) for line in lines.values()}) == 1, "the states form one column"
+    assert lines[f"damaged/{torn.name}"].split(None, 1)[1].startswith("corrupt (curve.csv: last line is cut off)")
+    assert lines[f"damaged/{garbage.name}"].split(None, 1)[1].startswith("corrupt (meta.json: Expecting value")
+    assert lines[f"damaged/{good.name}"].split(None, 1)[1].startswith("done")
 
     plot = repro("plot", str(spec), "--smoke")
     assert plot.returncode == 0, plot.stderr
@@ -720,7 +723,7 @@ def test_a_diverged_training_is_recorded_failed_and_shown_by_status_and_list(
     assert (outcome["status"], outcome["message"]) == ("failed", message)
     meta = read_json(folder / META_FILE)
     assert meta["status"] == "failed" and meta["error"] == message and "TrainingDiverged" in meta["traceback"]
-    assert f"{folder.name:<60} missing (failed)  [smoke]\n    last attempt failed: {message}" in repro("status").stdout
+    assert f"{folder.name}  missing (failed)  [smoke]\n    last attempt failed: {message}" in repro("status").stdout
     assert f"missing (failed)  [smoke]\n         last attempt failed: {message}" in repro("list", str(spec)).stdout
 
 
