@@ -16,13 +16,12 @@ faster rollout. Phases 2 and 3 alternate in rounds (3, or 1 with --quick), each 
 PPO iteration per run. Within training, the time in env.step and in PPO's update is clocked too
 (the training processes only), so the CSV also says where training time goes, a split that machine
 load cannot skew the way it skews two phases. Results go to results/bench/bench-<UTC time>.csv
-with the commit and machine beside them.
+with the commit (and whether the tree had edits: git_dirty) and machine beside them.
 """
 
 import dataclasses
 import os
 import platform
-import subprocess
 import tempfile
 import time
 from collections.abc import Callable
@@ -36,7 +35,7 @@ import numpy as np
 
 from repro import paths
 from repro.cache import atomic_write_text, csv_text, library_versions, read_curve
-from repro.launch import single_torch_thread
+from repro.launch import git_state, single_torch_thread
 from repro.spec import PPO_CHOICES, load_ppo_defaults
 
 ROBOT_FIGURES = {"a1": "fig6", "biped": "fig5"}  # the stepping figures: INL run of each robot
@@ -122,14 +121,6 @@ def _rate(results: list[tuple]) -> float:
     return sum(r[0] / r[1] for r in results)
 
 
-def _commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=paths.ROOT, capture_output=True, text=True)
-        return out.stdout.strip() or "unknown"
-    except OSError:
-        return "unknown"
-
-
 def main(quick: bool = False) -> int:
     """Env and training phases alternate in rounds (env, training in each precision, env, ...) so
     that a machine's changing load hits all alike; the ratio is their totals', each round's is printed."""
@@ -153,12 +144,13 @@ def main(quick: bool = False) -> int:
             rows.append(_row(robot_name, precision, jobs, rounds, physics, env_rates, train_rates[precision],
                              trainings[precision]))
             _print_row(rows[-1])
+    commit, dirty = git_state()
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     out_dir = paths.results_dir() / "bench"
     out_dir.mkdir(parents=True, exist_ok=True)
     out = out_dir / f"bench-{stamp}{'-quick' if quick else ''}.csv"
     extra = {
-        "quick": quick, "commit": _commit(), "machine": f"{platform.node()} {platform.processor() or platform.machine()}",
+        "quick": quick, "commit": (commit or "unknown")[:10], "git_dirty": dirty, "machine": f"{platform.node()} {platform.processor() or platform.machine()}",
         "cpus": jobs, **{f"v_{k}": v for k, v in library_versions().items()},
     }
     atomic_write_text(out, csv_text([{**row, **extra} for row in rows], (*rows[0], *extra)))

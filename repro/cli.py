@@ -223,9 +223,10 @@ def _cmd_gait_show(args: argparse.Namespace) -> int:
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     evaluate = _lazy("repro.evaluate")
-    episodes = evaluate.evaluate(args.gait, args.policy, args.episodes, args.noise, args.max_steps, args.std)
+    episodes = evaluate.evaluate(args.gait, args.policy, args.episodes, args.noise, args.max_steps, args.std, args.kb)
+    k_b = args.kb if args.kb is not None else evaluate.UNTRAINED["k_b"]
     what = (f"policy {args.policy}" if args.policy is not None else
-            "the untrained policy (INL, k_b 0.5)" if args.noise else "feedforward only (k_b = 0)")
+            f"the untrained policy (INL, k_b {k_b:g})" if args.noise else "feedforward only (k_b = 0)")
     actions = ("deterministic actions" if not args.noise else
                f"exploration noise of std {args.std:g}" if args.std is not None else "exploration noise as in training")
     print(f"{args.gait}: {what}, {actions}; reward terms: sum (mean per step)")
@@ -320,6 +321,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--noise", action="store_true", help="actions drawn as training explores, not the mean")
     p.add_argument("--std", type=float, metavar="S", help="with --noise and no --policy: the exploration std "
                    "(default: the initial std of repro/data/ppo.toml)")
+    p.add_argument("--kb", type=float, metavar="K", help="with --noise and no --policy: the feedback bound k_b "
+                   "(default: 0.5, as the figures' INL runs start)")
     p.add_argument("--max-steps", type=_positive, metavar="N", help="episode length limit (default: the env's 1000)")
     p.set_defaults(handler=_cmd_evaluate)
 

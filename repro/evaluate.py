@@ -55,13 +55,18 @@ def run_episode(env: InstructionEnv, act: Callable[[np.ndarray], np.ndarray], se
 
 
 def evaluate(gait: str, policy: Path | None = None, episodes: int = 1, noise: bool = False,
-             max_steps: int | None = None, std: float | None = None) -> list[Episode]:
+             max_steps: int | None = None, std: float | None = None, k_b: float | None = None) -> list[Episode]:
     """`episodes` episodes (reset seeds 0, 1, ...) of the gait, deterministic unless `noise`;
-    `std` sets the untrained policy's exploration std (default: the initial std of ppo.toml)."""
-    if std is not None and (policy is not None or not noise):
-        raise ReproError(f"--std {std:g} is the untrained policy's exploration noise: it needs --noise and no --policy "
-                         "(a trained policy explores with its own std)")
-    settings = run_settings(gait, policy) if policy is not None or not noise else dict(UNTRAINED)
+    `std` and `k_b` set the untrained policy's exploration std (default: the initial std of
+    ppo.toml) and feedback bound (default 0.5): how much its noise moves the robot."""
+    for flag, value, why in (("--std", std, "exploration noise"), ("--kb", k_b, "feedback bound")):
+        if value is not None and (policy is not None or not noise):
+            raise ReproError(f"{flag} {value:g} is the untrained policy's {why}: it needs --noise and no --policy "
+                             "(a trained policy explores with its own std, within its run's k_b)")
+    if k_b is not None and not 0.0 <= k_b <= 2.0:
+        raise ReproError(f"--kb {k_b:g}: k_b must be within [0, 2] (paper Sec. III.C)")
+    settings = run_settings(gait, policy) if policy is not None or not noise else {
+        **UNTRAINED, **({"k_b": k_b} if k_b is not None else {})}
     env = InstructionEnv(gait, method=settings["method"], k_b=settings["k_b"], reward=settings["reward"],
                          **({"max_steps": max_steps} if max_steps else {}))
     try:

@@ -237,7 +237,7 @@ def _now() -> str:
 
 def meta_base() -> dict[str, Any]:
     """Facts about this launch shared by all its runs' meta.json."""
-    commit, dirty = _git_state()
+    commit, dirty = git_state()
     return {
         "git_commit": commit, "git_dirty": dirty, "versions": library_versions(),
         "command": sys.argv, "hostname": socket.gethostname(), "cpu": _cpu_model(), "cpu_count": os.cpu_count(),
@@ -245,7 +245,7 @@ def meta_base() -> dict[str, Any]:
     }
 
 
-def _git_state() -> tuple[str | None, bool | None]:
+def git_state() -> tuple[str | None, bool | None]:
     """HEAD and whether the tree differs from it; read-only (--no-optional-locks: others share the tree)."""
     def git(*args: str) -> str | None:
         try:

@@ -2,7 +2,7 @@
 
 Speeds themselves are not asserted (the machine is shared and noisy); the arithmetic is: the ratio
 is training over env, the time split adds up, the ceiling is env step / (env step + update), and
-the commit and versions are recorded beside it. Each robot has a row for the default matmul
+the commit (with whether the tree had edits) and versions are recorded beside it. Each robot has a row for the default matmul
 precision (printed first) and one for the other.
 """
 
@@ -11,11 +11,13 @@ from pathlib import Path
 
 import pytest
 
+from repro.launch import git_state
 from repro.spec import load_ppo_defaults
 
 
 def test_quick_bench_writes_both_robots_with_consistent_columns(tmp_path: Path, repro) -> None:
     results = tmp_path / "results"
+    commit, dirty = git_state()
     done = repro("bench", "--quick", results=results, timeout=600)
     assert done.returncode == 0, done.stdout + done.stderr
     (out,) = (results / "bench").glob("bench-*-quick.csv")
@@ -36,7 +38,8 @@ def test_quick_bench_writes_both_robots_with_consistent_columns(tmp_path: Path, 
         env_ms, update_ms = float(row["env_ms_per_step"]), float(row["update_ms_per_sample"])
         assert env_ms == pytest.approx(1e3 * int(row["processes"]) / env, rel=2e-3) and update_ms > 0
         assert float(row["ceiling_free_rollout"]) == pytest.approx(env_ms / (env_ms + update_ms), abs=2e-3)
-        assert row["commit"] and row["v_torch"] and row["v_pybullet"]
+        assert row["v_torch"] and row["v_pybullet"]
+        assert (row["commit"], row["git_dirty"]) == (commit[:10], str(dirty)), "the tree this bench ran on"
         assert f"training/env {float(row['train_over_env']):.2f}" in next(
             line for line in lines if line.split()[:2] == [robot, precision])
     for robot in ("a1", "biped"):  # both precisions share the env rounds

@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 from repro import cache, paths
 from repro.cache import (
     FINGERPRINT_MODULES, RunBusy, atomic_write_bytes, atomic_write_json, code_fingerprint, data_fingerprint,
-    lock_holder, remove_run, run_dir, run_key, run_lock, run_state,
+    find_twin, lock_holder, remove_run, run_dir, run_key, run_lock, run_state,
 )
 from repro.paths import ROOT
 from repro.spec import expand, load_spec
@@ -217,6 +217,29 @@ def test_second_process_sees_the_lock_and_a_killed_holders_lock_is_taken_over(tm
     with run_lock(folder):
         assert lock_holder(folder) == os.getpid()
     assert lock_holder(folder) is None
+
+
+def test_a_twin_is_a_finished_run_with_the_whole_key_never_a_range_folder_named_after_one(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("REPRO_RESULTS", str(tmp_path))
+    key = "0123456789ab" + "c" * 52
+    here = tmp_path / "fig7" / f"INL_s0-{key[:12]}"
+
+    def folder(figure: str, full_key: str, **files: str) -> Path:
+        path = tmp_path / figure / f"INL_s0-{key[:12]}"
+        path.mkdir(parents=True)
+        (path / "config.json").write_text(json.dumps({"config": CONFIG.to_dict(), "key": full_key}))
+        for name, text in files.items():
+            (path / name).write_text(text)
+        return path
+
+    folder("fig12", key, **{"range.csv": "factor,fell\n1.0,0\n"})  # fig12's output for that run: not a run
+    folder("other", key[:12] + "d" * 52, **{"meta.json": '{"status": "complete"}', "curve.csv": _curve(2)})
+    unfinished = folder("fig6", key, **{"meta.json": '{"status": "running"}', "curve.csv": _curve(1)})
+    assert find_twin(here, key) is None  # same 12 characters, other key; unfinished; a range folder
+    (unfinished / "meta.json").write_text('{"status": "complete"}')
+    assert find_twin(here, key) == unfinished
+    assert find_twin(unfinished, key) is None  # never itself
 
 
 def test_remove_run_leaves_nothing_behind(tmp_path: Path) -> None:

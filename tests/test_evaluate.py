@@ -34,6 +34,9 @@ def test_noise_explores_like_the_untrained_policy_and_is_seeded() -> None:
     ppo_std = math.exp(load_ppo_defaults()["log_std_init"])  # 0.2
     assert evaluate("a1_trot", noise=True, max_steps=200, std=ppo_std) == noisy[:1], "the default std is ppo.toml's"
     assert evaluate("a1_trot", noise=True, max_steps=200, std=0.0) == [quiet], "std 0: the feedforward again"
+    assert evaluate("a1_trot", noise=True, max_steps=200, k_b=0.0) == [quiet], "k_b 0: the noise moves nothing"
+    assert evaluate("a1_trot", noise=True, max_steps=200, k_b=0.5) == noisy[:1], "the default k_b is the runs' 0.5"
+    assert evaluate("a1_trot", noise=True, max_steps=200, k_b=0.1) != noisy[:1]
 
 
 def test_run_settings_come_from_the_run_folder_config(tmp_path: Path) -> None:
@@ -61,11 +64,20 @@ def test_cli_prints_one_row_per_episode(repro) -> None:
     assert float(rows[0][3]) == pytest.approx(sum(sums), abs=0.2)  # return = its terms (each rounded to 0.1)
 
 
+def test_cli_names_the_untrained_policys_bound(repro) -> None:
+    for extra, k_b in (([], "0.5"), (["--kb", "0.1"], "0.1")):
+        done = repro("evaluate", "biped_walk", "--noise", "--max-steps", "50", *extra)
+        assert done.returncode == 0, done.stderr
+        assert done.stdout.startswith(f"biped_walk: the untrained policy (INL, k_b {k_b}), exploration noise as in training;")
+
+
 @pytest.mark.parametrize(("args", "message"), [
     (["evaluate", "biped_wlak"], "unknown gait 'biped_wlak' (did you mean 'biped_walk'?)"),
     (["evaluate", "biped_walk", "--policy", "nothing.zip"], "nothing.zip: file not found"),
     (["evaluate", "biped_walk", "--episodes", "0"], "argument --episodes: must be a whole number >= 1"),
     (["evaluate", "biped_walk", "--std", "0.05"], "--std 0.05 is the untrained policy's exploration noise: it needs --noise"),
+    (["evaluate", "biped_walk", "--kb", "0.1"], "--kb 0.1 is the untrained policy's feedback bound: it needs --noise"),
+    (["evaluate", "biped_walk", "--noise", "--kb", "2.5"], "--kb 2.5: k_b must be within [0, 2]"),
 ])
 def test_cli_bad_input_exits_2_without_a_traceback(args: list[str], message: str, repro) -> None:
     done = repro(*args)
