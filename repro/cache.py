@@ -201,7 +201,8 @@ class RunState:
     def describe(self) -> str:
         if self.state == "corrupt":
             return f"corrupt ({'; '.join(self.problems)})"
-        text = f"partial at {self.steps:,} steps" if self.state == "partial" else self.state
+        of = f" of {self.config.steps:,}" if self.config is not None else ""  # how far a long run has got
+        text = f"partial at {self.steps:,}{of} steps" if self.state == "partial" else self.state
         if self.state != "done" and self.meta_status in ("failed", "interrupted"):
             text += f" ({self.meta_status})"  # a run that failed before its first checkpoint: missing (failed)
         return text

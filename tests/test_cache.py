@@ -155,7 +155,7 @@ def test_missing(tmp_path: Path) -> None:
 def test_done_needs_complete_meta_and_curve_not_the_policy_git_does_not_keep(tmp_path: Path) -> None:
     folder = _run_folder(tmp_path, **{"meta.json": '{"status": "running"}', "curve.csv": _curve(2)})
     _zip(folder / "policy.zip")
-    assert run_state(folder).describe() == "partial at 2,048 steps"
+    assert run_state(folder).describe() == f"partial at 2,048 of {CONFIG.steps:,} steps"
     (folder / "meta.json").write_text('{"status": "complete"}')
     state = run_state(folder)
     assert (state.state, state.steps, state.smoke, state.config) == ("done", 2048, True, CONFIG)
@@ -165,7 +165,7 @@ def test_done_needs_complete_meta_and_curve_not_the_policy_git_does_not_keep(tmp
 
 def test_partial_steps_from_curve_or_checkpoint(tmp_path: Path) -> None:
     folder = _run_folder(tmp_path, **{"meta.json": '{"status": "interrupted"}', "curve.csv": _curve(3)})
-    assert run_state(folder).describe() == "partial at 3,072 steps (interrupted)"
+    assert run_state(folder).describe() == f"partial at 3,072 of {CONFIG.steps:,} steps (interrupted)"
     (folder / "ckpt").mkdir()
     _zip(folder / "ckpt" / "model_4096.zip")
     (folder / "ckpt" / "state.json").write_text('{"timesteps": 4096, "rows": 4, "model": "model_4096.zip"}')

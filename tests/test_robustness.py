@@ -427,7 +427,7 @@ def test_kill_9_at_random_moments_never_loses_or_corrupts_a_run(tmp_path: Path, 
 
     assert 0 < before.resumes_at < total, "the kills landed after a checkpoint and before the run's end"
     assert set(caught_in) == {"model file being written", "model written, pointer not yet"}, caught_in
-    assert f"partial at {before.steps:,} steps" in repro("list", str(spec)).stdout
+    assert f"partial at {before.steps:,} of {total:,} steps" in repro("list", str(spec)).stdout
     final = repro("run", str(spec), "--smoke", "--jobs", "1")
     assert final.returncode == 0, final.stdout + final.stderr
     assert f"(resuming at {before.resumes_at:,} steps)" in final.stdout
