@@ -4,9 +4,9 @@ The training curves say how the return moved; this says why. It replays a gait (
 alone, or a trained policy.zip with the method and k_b of its run) and prints each episode's
 length, whether it fell, its return split into the reward terms, and the distance walked.
 `noise` draws actions as training explores (the policy's own Gaussian; without a policy, the
-untrained policy's: INL at k_b 0.5, feedback of mean 0 and the initial std of
-repro/data/ppo.toml), which shows whether the
-per-step reward under exploration is negative, so that a shorter episode pays more.
+untrained policy's: INL at k_b 0.5 or `k_b`, feedback of mean 0 and the initial std of
+repro/data/ppo.toml or `std`), which shows whether the per-step reward under exploration is
+negative, so that a shorter episode pays more.
 """
 
 from collections.abc import Callable
