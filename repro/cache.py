@@ -275,13 +275,10 @@ def run_folders(figure: str | None = None) -> list[Path]:
     """
     root = paths.results_dir()
     figures = [root / figure] if figure else sorted(p for p in root.glob("*") if p.is_dir())
-    return sorted(p for fig in figures if fig.is_dir() for p in fig.iterdir() if is_run_folder(p))
-
-
-def is_run_folder(path: Path) -> bool:
-    """A training run's folder: visible and holding a file only a run writes (fig12's range folders,
-    named after their source runs, hold none)."""
-    return path.is_dir() and not path.name.startswith(".") and any((path / marker).exists() for marker in RUN_MARKERS)
+    return sorted(
+        p for fig in figures if fig.is_dir() for p in fig.iterdir()
+        if p.is_dir() and not p.name.startswith(".") and any((p / marker).exists() for marker in RUN_MARKERS)
+    )
 
 
 # --- rolling back what a crash left -------------------------------------------------------------
@@ -382,7 +379,7 @@ def find_twin(folder: Path, key: str) -> Path | None:
     [variants.float32] run and the figure it compares with. Training is deterministic, so its
     result is this run's result."""
     for other in sorted(paths.results_dir().glob(f"*/*-{key[:12]}")):
-        if other == folder or not is_run_folder(other) or run_state(other).state != "done":
+        if other == folder or run_state(other).state != "done":  # a range folder (fig12) is never done
             continue
         try:
             key_there = read_json(other / CONFIG_FILE).get("key")

@@ -63,8 +63,6 @@ def evaluate(gait: str, policy: Path | None = None, episodes: int = 1, noise: bo
         if value is not None and (policy is not None or not noise):
             raise ReproError(f"{flag} {value:g} is the untrained policy's {why}: it needs --noise and no --policy "
                              "(a trained policy explores with its own std, within its run's k_b)")
-    if k_b is not None and not 0.0 <= k_b <= 2.0:
-        raise ReproError(f"--kb {k_b:g}: k_b must be within [0, 2] (paper Sec. III.C)")
     settings = run_settings(gait, policy) if policy is not None or not noise else {
         **UNTRAINED, **({"k_b": k_b} if k_b is not None else {})}
     env = InstructionEnv(gait, method=settings["method"], k_b=settings["k_b"], reward=settings["reward"],

@@ -77,7 +77,7 @@ def test_cli_names_the_untrained_policys_bound(repro) -> None:
     (["evaluate", "biped_walk", "--episodes", "0"], "argument --episodes: must be a whole number >= 1"),
     (["evaluate", "biped_walk", "--std", "0.05"], "--std 0.05 is the untrained policy's exploration noise: it needs --noise"),
     (["evaluate", "biped_walk", "--kb", "0.1"], "--kb 0.1 is the untrained policy's feedback bound: it needs --noise"),
-    (["evaluate", "biped_walk", "--noise", "--kb", "2.5"], "--kb 2.5: k_b must be within [0, 2]"),
+    (["evaluate", "biped_walk", "--noise", "--kb", "2.5"], "k_b = 2.5 is outside the allowed range [0, 2] (paper Eq. 7)"),
 ])
 def test_cli_bad_input_exits_2_without_a_traceback(args: list[str], message: str, repro) -> None:
     done = repro(*args)
