@@ -45,12 +45,13 @@ def _spec(tmp_path: Path, name: str, steps: int, k_b: str = "[0.5]") -> tuple[Pa
     return path, [run_dir(config) for config in expand(load_spec(str(path)), smoke=True)]
 
 
-def _popen_run(spec: Path, *flags: str) -> subprocess.Popen:
-    """`repro run SPEC --smoke` in its own session (a terminal's process group), output captured."""
+def _popen_run(spec: Path, *flags: str, python_path: tuple[Path, ...] = ()) -> subprocess.Popen:
+    """`repro run SPEC --smoke` in its own session (a terminal's process group), output captured;
+    `python_path` goes before the repo on the launcher's and workers' module path."""
     return subprocess.Popen(
         [sys.executable, "-m", "repro.cli", "run", str(spec), "--smoke", *flags], cwd=ROOT,
-        env=dict(os.environ, PYTHONPATH=str(ROOT)), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        start_new_session=True,
+        env=dict(os.environ, PYTHONPATH=os.pathsep.join(map(str, (*python_path, ROOT)))),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
     )
 
 
@@ -370,6 +371,33 @@ def _checkpoint_event(folder: Path, phase: str) -> bool:
     return any(name.startswith("model_") and int(name[6:-4]) > pointed for name in names if name.endswith(".zip"))
 
 
+SLOW_FSYNC = """\
+import os
+import time
+
+_fsync = os.fsync
+
+
+def _slow_fsync(fd: int) -> None:
+    time.sleep(0.05)
+    _fsync(fd)
+
+
+os.fsync = _slow_fsync
+"""
+
+
+def _slow_fsync_path(tmp_path: Path) -> Path:
+    """A folder whose sitecustomize makes every os.fsync of the processes that import it 50 ms
+    slower. Each checkpoint file is fsynced before it is renamed, so both checkpoint windows (model
+    temp file present; model renamed, pointer not yet) last >= 50 ms instead of about a millisecond:
+    a 2 ms poll then lands a kill inside them on any machine, not only on a slow disk."""
+    folder = tmp_path / "slow_fsync"
+    folder.mkdir()
+    (folder / "sitecustomize.py").write_text(SLOW_FSYNC)
+    return folder
+
+
 def _nan_safe(rows: list[dict]) -> list[dict]:
     """Curve rows with NaN (an iteration in which no episode ended) as None, so that == compares them."""
     return [{k: None if isinstance(v, float) and math.isnan(v) else v for k, v in row.items()} for row in rows]
@@ -387,8 +415,9 @@ def test_kill_9_at_random_moments_never_loses_or_corrupts_a_run(tmp_path: Path, 
     caught_in: list[str] = []  # phases whose traces a kill left: a model temp file, a model without its pointer
     before = run_state(folder)
     kept_rows: list[dict] = []
+    slow_fsync = (_slow_fsync_path(tmp_path),)
     for phase in phases:
-        runner = _popen_run(spec, "--jobs", "1")
+        runner = _popen_run(spec, "--jobs", "1", python_path=slow_fsync)
         if phase == "start-up":
             time.sleep(rng.uniform(0.5, 3.0))
         else:
