@@ -76,7 +76,7 @@ def test_theta_ref_is_the_gaits_reference_at_every_step_even_past_truncation(per
     env.close()
 
 
-@pytest.mark.parametrize("gait", ["a1_stand", "biped_stand"])
+@pytest.mark.parametrize("gait", ["a1_stand", "biped_stand", "narrow_biped_stand"])
 def test_robot_stands_for_two_seconds_on_a_constant_feedforward(gait):
     env = InstructionEnv(gait, method="INL", k_b=0.5)
     env.reset(seed=0)
@@ -153,3 +153,23 @@ def test_feedforward_alone_steps_in_place_on_the_ground():
     assert not np.any(lifted[:, 0] & lifted[:, 1])  # FR and FL never both in the air
     assert np.corrcoef(lifted[:, 0], lifted[:, 3])[0, 1] > 0.4  # FR with RL (0.51 measured)
     env.close()
+
+
+@pytest.mark.parametrize(("gait", "falls_by_step"), [("biped_stepping", None), ("narrow_biped_stepping", 200)])
+def test_the_stepping_feedforward_alone_falls_on_narrow_soles_only(gait: str, falls_by_step: int | None) -> None:
+    """Paper V.A: the stepping feedforward "will fall when put on the ground". On the biped's 0.11 m
+    soles it does not (the whole episode); on the 0.06 m soles of narrow_biped it tips over sideways
+    on one foot (step 131 measured), a roll fall, while the same robot stands on a constant pose."""
+    env = InstructionEnv(gait, method="INL", k_b=0.5)
+    env.reset(seed=0)
+    for step in range(1, 1001):
+        _, _, terminated, truncated, info = env.step(np.zeros(12))
+        if terminated or truncated:
+            break
+    env.close()
+    if falls_by_step is None:
+        assert truncated and step == 1000 and np.abs(info["rpy_deg"][:2]).max() < 10.0
+    else:
+        assert terminated and 50 < step <= falls_by_step, f"fell at step {step}"
+        roll, pitch = np.abs(info["rpy_deg"][:2])
+        assert roll > 10.0 and pitch < 5.0, f"roll {roll:.1f}, pitch {pitch:.1f} deg"

@@ -50,12 +50,16 @@ PATTERNS = {
     "biped_march_walk": _BIPED_ALTERNATE,
     "biped_jump": Pattern(together=(("L_foot", "R_foot"),)),
     "biped_hop": Pattern(held_above_cm=(("L_foot", 8.0),), cycles=("R_foot",)),
+    "narrow_biped_stand": Pattern(still=True),
+    "narrow_biped_stepping": _BIPED_ALTERNATE,
+    "narrow_biped_walk": _BIPED_ALTERNATE,
 }
 # Table I of the paper: the default reward of each gait.
 TABLE_I_REWARD = {
     "biped_walk": "walk", "biped_level_walk": "walk", "biped_march_walk": "walk", "a1_trot": "walk",
     "a1_pace": "walk", "a1_bound": "walk", "biped_hop": "hop_pronk", "a1_pronk": "hop_pronk", "biped_jump": "jump",
     "a1_stepping": "stepping", "biped_stepping": "stepping",
+    "narrow_biped_walk": "walk", "narrow_biped_stepping": "stepping",
 }
 LIFT_TOLERANCE = 0.2  # relative, with a floor of 0.5 cm
 

@@ -9,7 +9,7 @@ and bounds chatter (joint-velocity noise about its 5-sample moving average).
 import numpy as np
 import pytest
 
-from repro.robots import CONTROL_DT_S, load_robot
+from repro.robots import CONTROL_DT_S, load_robot, robot_names
 from repro.sim import Simulation
 
 # (1 - cos) peak amplitude per joint, degrees: the stepping gaits' hip pitch / knee swings, 10 deg elsewhere
@@ -17,6 +17,7 @@ AMPLITUDE_DEG = {
     "a1": {"hip_roll": 10.0, "hip_pitch": 10.0, "knee": -20.0},
     "biped": {"hip_yaw": 10.0, "hip_roll": 10.0, "hip_pitch": 20.0, "knee": -40.0, "ankle_roll": 10.0, "ankle_pitch": 20.0},
 }
+AMPLITUDE_DEG["narrow_biped"] = AMPLITUDE_DEG["biped"]  # the same legs; only the soles are narrower
 SECONDS = 2.0
 MAX_EXCESS_DEG = 0.3  # RMS error above the ideal-PD floor (measured: A1 0.05, biped 0.05 deg)
 MAX_NOISE_RAD_S = 0.05
@@ -60,7 +61,7 @@ def track(robot_name: str, amplitude: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return np.sqrt(np.mean(np.square(errors[25:]), axis=0)), noise
 
 
-@pytest.mark.parametrize("robot_name", ["a1", "biped"])
+@pytest.mark.parametrize("robot_name", robot_names())
 def test_every_joint_tracks_a_1hz_sinusoid_without_chatter(robot_name):
     amplitude = amplitudes(robot_name)
     rms, noise = track(robot_name, amplitude)

@@ -5,6 +5,7 @@ from pathlib import Path
 import pytest
 
 from repro.errors import ReproError
+from repro.paths import ROOT
 from repro.spec import FULL_CHECKPOINT_EVERY, RunConfig, expand, figure_names, load_ppo_defaults, load_spec
 
 GOOD = """\
@@ -140,6 +141,13 @@ def test_every_paper_figure_spec_is_valid() -> None:
     assert figure_names() == ["fig5", "fig6", "fig7", "fig8", "fig9", "fig10", "fig11", "fig12"]
     for figure in figure_names():
         load_spec(figure)
+
+
+@pytest.mark.parametrize("study", sorted(p.name for p in (ROOT / "experiments" / "studies").glob("*.toml")))
+def test_every_study_spec_is_valid_and_expands(study: str) -> None:
+    """Studies are data too: a renamed gait or robot must not leave one that no longer loads."""
+    spec = load_spec(str(ROOT / "experiments" / "studies" / study))
+    assert expand(spec) and expand(spec, smoke=True)
 
 
 @pytest.mark.parametrize(
