@@ -22,6 +22,7 @@ FEEDBACK_ONLY = ("IML", "IML-RO")  # a = a_fb: k_b plays no part, so these expan
 FEEDBACK_ONLY_K_B = 1.0
 K_B_RANGE = (0.0, 2.0)  # paper Sec. IV.C: a_ff and a_fb are both in [-1, 1], so k_b in [0, 2]
 CURVE_BY = ("method", "k_b", "gait", "variant")
+PLOT_PANELS = ("reward", "episode_length")  # curves figures: one panel each, top to bottom
 FULL_CHECKPOINT_EVERY = 100_000  # timesteps: at most ~100 s of work lost to a crash at ~1000 steps/s
 DEFAULT_SEEDS = 3
 DEFAULT_SMOKE_SEEDS = 1
@@ -34,7 +35,7 @@ _DERIVED_REQUIRED = {"title", "kind", "source"}
 _DERIVED_OPTIONAL = {"plot"}
 _SMOKE_REQUIRED = {"steps"}
 _SMOKE_OPTIONAL = {"seeds", "ppo"}
-_PLOT_KEYS = {"curve_by", "smoothing"}
+_PLOT_KEYS = {"curve_by", "smoothing", "panels"}
 
 # Ranges of the numeric PPO settings; the type of each setting is that of its default in ppo.toml.
 _PPO_RANGES: dict[str, tuple[float | None, float | None]] = {
@@ -266,7 +267,8 @@ def _sources(where: str, path: Path, value: Any, chain: tuple[Path, ...]) -> tup
     return tuple(sources)
 
 
-def _string_list(where: str, key: str, value: Any, allowed: tuple[str, ...] | list[str]) -> tuple[str, ...]:
+def _string_list(where: str, key: str, value: Any, allowed: tuple[str, ...] | list[str],
+                 once_because: str = "each value gives runs of its own") -> tuple[str, ...]:
     if not isinstance(value, list) or not value:
         raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: a non-empty list of {', '.join(allowed)}")
     for item in value:
@@ -274,7 +276,7 @@ def _string_list(where: str, key: str, value: Any, allowed: tuple[str, ...] | li
             hint = closest(item, allowed) if isinstance(item, str) else ""
             raise ReproError(f"{where}: key '{key}' has value {item!r}{hint}; allowed: {', '.join(allowed)}")
         if value.count(item) > 1:
-            raise ReproError(f"{where}: key '{key}' lists {item!r} twice; each value gives runs of its own")
+            raise ReproError(f"{where}: key '{key}' lists {item!r} twice; {once_because}")
     return tuple(value)
 
 
@@ -379,6 +381,8 @@ def _plot(where: str, value: Any) -> dict[str, Any]:
         raise ReproError(f"{pwhere}: key 'curve_by' = {curve_by!r}{hint}; allowed: {', '.join(CURVE_BY)}")
     if "smoothing" in value:
         _count(pwhere, "smoothing", value["smoothing"])
+    if "panels" in value:
+        _string_list(pwhere, "panels", value["panels"], PLOT_PANELS, "each value is one panel")
     return dict(value)
 
 

@@ -118,6 +118,31 @@ def test_fig7_with_a_missing_run_a_nan_row_and_a_corrupt_curve(capsys: pytest.Ca
     assert "trailing mean of 5 logged iterations = 102,400 steps" in ylabel
 
 
+def test_an_episode_length_panel_under_the_reward_shows_the_seed_mean_length(tmp_path: Path) -> None:
+    """`[plot] panels = ["reward", "episode_length"]`: a second panel, same x axis, whose curve is
+    the mean over seeds of curve.csv's ep_len_mean (seeds 0 and 1: 100 + 10 i and 300 + 10 i)."""
+    text = (ROOT / "experiments" / "fig5.toml").read_text()
+    spec_path = tmp_path / "lengths.toml"
+    text = text.replace("smoothing = 5", 'smoothing = 1\npanels = ["reward", "episode_length"]')
+    spec_path.write_text(text.replace("steps = 2048\nseeds = 1", "steps = 2048\nseeds = 2"))  # two smoke seeds
+    spec = load_spec(str(spec_path))
+    configs = [c for c in expand(spec, smoke=True) if c.method == "INL"]
+    assert [c.seed for c in configs] == [0, 1]
+    for config in configs:
+        write_run(config, [1.0, 2.0, 3.0], [100.0 + 200 * config.seed + 10 * i for i in range(3)])
+    runs = plots.load_curves(spec, smoke=True)
+    fig = plots.curves_figure(spec, runs)
+    reward_ax, length_ax = fig.axes
+    assert reward_ax.get_ylabel().startswith("reward per episode")
+    assert length_ax.get_ylabel().startswith("episode length (steps), mean over seeds")
+    assert length_ax.get_xlabel() == "training steps" and reward_ax.get_xlabel() == ""
+    (line,) = length_ax.get_lines()
+    assert line.get_ydata()[0] == pytest.approx(200.0) and line.get_ydata()[-1] == pytest.approx(220.0)
+    assert reward_ax.get_lines()[0].get_ydata()[-1] == pytest.approx(3.0)
+    written = plots.plot_figure(spec, smoke=True)
+    assert png_size(written[0]) == (900, 896)  # 560 px plus 60 % for the second panel
+
+
 def test_seed_mean_of_seeds_logged_on_different_steps() -> None:
     """Seeds' curves are interpolated onto one grid before averaging, so a dropped row shifts nothing."""
     spec = load_spec("fig7")

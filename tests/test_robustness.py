@@ -260,7 +260,7 @@ def test_cli_misuse_exits_2_with_one_line(args: list[str], message: str, repro) 
 NAMES = ["curves", "adaptation", "snapshots", "biped", "a1", "fig8", "walk", "stepping", "k_b", "method", *METHODS,
          *gait_names()[:4]]
 KEYS = ["title", "kind", "robot", "gaits", "methods", "k_b", "reward", "steps", "seeds", "ppo", "plot", "smoke",
-        "source", "curve_by", "smoothing", "buffer_size", "batch_size", "n_envs", "learning_rate", "gamma",
+        "source", "curve_by", "smoothing", "panels", "buffer_size", "batch_size", "n_envs", "learning_rate", "gamma",
         "actor_hidden", "activation", "normalize_observations"]
 EDGES = [math.nan, math.inf, -math.inf, 10**400, -(10**400), 0, -1, 1, 2, 2.5, 1e-300, 1e300, 1024, 256, 1000, 1001]
 SCALARS = st.one_of(
@@ -272,7 +272,7 @@ VALUES = st.recursive(SCALARS, lambda inner: st.lists(inner, max_size=4) | st.di
     st.sampled_from(KEYS) | st.text(max_size=5), inner, max_size=3), max_leaves=8)
 PPO_KEYS = sorted(load_ppo_defaults())
 PLACES = ([("", k) for k in KEYS] + [("ppo", k) for k in PPO_KEYS] + [("smoke.ppo", k) for k in PPO_KEYS]
-          + [("smoke", k) for k in ("steps", "seeds", "ppo")] + [("plot", k) for k in ("curve_by", "smoothing")])
+          + [("smoke", k) for k in ("steps", "seeds", "ppo")] + [("plot", k) for k in ("curve_by", "smoothing", "panels")])
 EDITS = st.tuples(st.sampled_from(PLACES) | st.tuples(st.sampled_from(["", "ppo", "smoke"]), st.text(max_size=6)),
                   VALUES | st.sampled_from(EDGES) | st.lists(st.sampled_from(EDGES) | SCALARS, min_size=1, max_size=3))
 BASE = {
