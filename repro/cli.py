@@ -7,6 +7,7 @@ A ReproError (bad spec, bad flag, unknown figure) prints its message and exits 2
 import argparse
 import importlib
 import os
+import signal
 import sys
 from collections.abc import Iterable
 from pathlib import Path
@@ -351,7 +352,13 @@ def main(argv: list[str] | None = None) -> int:
         if not hasattr(args, "handler"):
             parser.print_help(sys.stderr)
             return 2
-        return args.handler(args)
+        code = args.handler(args)
+        sys.stdout.flush()  # a reader that left (`repro list | head`) is seen here, not at interpreter exit
+        return code
+    except BrokenPipeError:
+        # stdout points at the closed pipe: aim it at /dev/null so that the exit's own flush is silent
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
     except ReproError as exc:
         print(f"repro: error: {exc}", file=sys.stderr)
         return exc.exit_code

@@ -19,7 +19,7 @@ import numpy as np
 
 from repro import adaptation, paths, stats
 from repro.cache import CONFIG_FILE, CURVE_FILE, META_FILE, POLICY_FILE, read_curve, read_json, run_dir, run_state
-from repro.spec import CURVE_BY, RunConfig, Spec, expand
+from repro.spec import CURVE_BY, PLOT_PANELS, RunConfig, Spec, expand
 
 FIG_SIZE_IN = (9.0, 5.6)
 DPI = 100  # with FIG_SIZE_IN: 900 x 560 px PNGs
@@ -148,15 +148,11 @@ def load_curves(spec: Spec, smoke: bool) -> FigureRuns:
     )
 
 
-# What each [plot] panel draws: the SeedCurve field and its y-axis label.
-_PANEL_FIELD = {"reward": ("reward", "reward per episode"), "episode_length": ("ep_len", "episode length (steps)")}
-
-
 def mean_curve(group: Group, window: int, panel: str = "reward"
                ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
     """(grid, seed mean, 95% CI band or None for one seed) of a group's smoothed rewards, or of
     another panel's curve.csv column (episode length)."""
-    field = _PANEL_FIELD[panel][0]
+    field = PLOT_PANELS[panel][0]
     smoothed = [(s.timesteps, stats.moving_average(getattr(s, field), window)) for s in group.seeds]
     grid, matrix = stats.align(smoothed)
     return grid, matrix.mean(axis=0), stats.curve_ci(matrix)
@@ -353,7 +349,7 @@ def curves_figure(spec: Spec, runs: FigureRuns) -> Any:
             ax.plot(grid, mean, color=f"C{i}", marker=marker, label=f"{group.label} ({note})")
             if band is not None:
                 ax.fill_between(grid, band[0], band[1], color=f"C{i}", alpha=0.2, linewidth=0)
-        ax.set_ylabel(f"{_PANEL_FIELD[panel][1]}, mean over seeds\n(trailing mean of {runs.window} logged "
+        ax.set_ylabel(f"{PLOT_PANELS[panel][1]}, mean over seeds\n(trailing mean of {runs.window} logged "
                       f"iterations = {window_steps:,} steps)", fontsize=9)
         ax.grid(alpha=0.3)
     ax = axes[0, 0]
@@ -391,6 +387,7 @@ def ranges_figure(spec: Spec, data: FigureRanges) -> Any:
     fig, axes = plt.subplots(1, len(adaptation.KNOBS), figsize=FIG_SIZE_IN, sharey=True)
     rows = {gait: i for i, gait in enumerate(reversed(data.gaits))}
     robots = {r.gait: r.robot for r in data.ranges}
+    colours = {robot: f"C{i}" for i, robot in enumerate(dict.fromkeys(robots[g] for g in data.gaits if g in robots))}
     for ax, knob in zip(axes, adaptation.KNOBS):
         for gait, y in rows.items():
             mine = [r for r in data.ranges if r.gait == gait and r.knob == knob]
@@ -398,7 +395,7 @@ def ranges_figure(spec: Spec, data: FigureRanges) -> Any:
             if feasible:
                 low = _geometric_mean([r.low for r in feasible])
                 high = _geometric_mean([r.high for r in feasible])
-                ax.barh(y, high - low, left=low, height=0.5, color="C0" if robots[gait] == "biped" else "C1")
+                ax.barh(y, high - low, left=low, height=0.5, color=colours[robots[gait]])
                 ax.plot([r.low for r in feasible] + [r.high for r in feasible], [y] * 2 * len(feasible),
                         "k|", markersize=9)
             infeasible = len(mine) - len(feasible)

@@ -481,14 +481,15 @@ def _figure_table(s: FigureStats) -> list[str]:
         f"iterations ({runs.window * runs.steps_per_row:,} steps); {runs.steps:,} steps per run.",
         "",
         "| curve | seeds | final reward | steps to threshold | reward at "
-        f"{EARLY_FRACTION:g} x steps |",
-        "|---|---|---|---|---|",
+        f"{EARLY_FRACTION:g} x steps | final episode length |",
+        "|---|---|---|---|---|---|",
     ]
     for group in runs.groups:
         g = s.groups[group.label]
         never = f", {g.censored} never reached it (counted at last step)" if g.censored else ""
-        final, steps, early = (Measure("", float(v.mean()), stats.mean_ci(v)).text() for v in (g.final, g.steps, g.early))
-        lines.append(f"| {group.label} | {len(group.seeds)} | {final} | {steps}{never} | {early} |")
+        final, steps, early, length = (Measure("", float(v.mean()), stats.mean_ci(v)).text()
+                                       for v in (g.final, g.steps, g.early, g.final_len))
+        lines.append(f"| {group.label} | {len(group.seeds)} | {final} | {steps}{never} | {early} | {length} |")
     return lines + [""]
 
 
@@ -516,6 +517,8 @@ def _markdown(results: list[tuple[Claim, Result]], figures: list[FigureStats]) -
         "corrupt, partial and missing runs are listed, never used.",
         "- Smoothed curve: trailing moving average over the figure's `[plot] smoothing` logged iterations.",
         f"- Final reward: mean of the unsmoothed rows in the last {stats.FINAL_FRACTION:.0%} of a run's steps, per seed.",
+        "- Final episode length: the same mean of curve.csv's episode lengths (steps the robot stayed up, at "
+        "most the episode's 1000).",
         f"- Threshold (per figure): lowest start + {THRESHOLD_FRACTION:g} x span, where {SPAN_TEXT} (seed means). "
         "Steps to threshold: first step at which a seed's smoothed curve reaches it (linear interpolation "
         "between logged rows); a seed that never does counts its last step, so its curve's steps (and ratios "
@@ -580,8 +583,10 @@ def _csv(results: list[tuple[Claim, Result]]) -> str:
 
 def figure_summary(spec: Spec, smoke: bool = False) -> str:
     """One curves spec's numbers as REPORT.md tabulates them, and every curve against the first
-    (difference of final rewards, ratio of steps to threshold, 95% CIs over seeds): for studies,
-    which no claim judges. `repro report FIG` prints it and leaves REPORT.md alone."""
+    (difference of final rewards, ratio of steps to threshold, difference of final episode lengths,
+    95% CIs over seeds): for studies, which no claim judges, and for those where staying up is the
+    signal and the reward barely moves (narrow_biped). `repro report FIG` prints it and leaves
+    REPORT.md alone."""
     if spec.kind != "curves":
         raise ReproError(f"{spec.path}: kind '{spec.kind}'; `repro report FIG` summarises specs of kind 'curves' "
                          "(the ones that train); `repro report` alone judges the derived figures' claims")
@@ -594,13 +599,16 @@ def figure_summary(spec: Spec, smoke: bool = False) -> str:
     first = runs.groups[0].label
     base = s.groups[first]
     if len(runs.groups) > 1:
-        lines += [f"| curve | final reward minus {first}'s | steps to threshold / {first}'s |", "|---|---|---|"]
+        lines += [f"| curve | final reward minus {first}'s | steps to threshold / {first}'s "
+                  f"| final episode length minus {first}'s |", "|---|---|---|---|"]
         for group in runs.groups[1:]:
             g = s.groups[group.label]
             diff = Measure("", float(g.final.mean() - base.final.mean()), stats.difference_ci(g.final, base.final))
             ratio = Measure("", float(g.steps.mean() / base.steps.mean()), stats.ratio_ci(g.steps, base.steps))
+            longer = Measure("", float(g.final_len.mean() - base.final_len.mean()),
+                             stats.difference_ci(g.final_len, base.final_len))
             bound = " (a bound: seeds that never reached the threshold count their last step)" if g.censored or base.censored else ""
-            lines.append(f"| {group.label} | {diff.text()} | {ratio.text()}{bound} |")
+            lines.append(f"| {group.label} | {diff.text()} | {ratio.text()}{bound} | {longer.text()} |")
         lines.append("")
     lines += [f"not done, left out: {name}" for name in runs.missing]
     return "\n".join(lines).rstrip()

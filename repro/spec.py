@@ -22,7 +22,12 @@ FEEDBACK_ONLY = ("IML", "IML-RO")  # a = a_fb: k_b plays no part, so these expan
 FEEDBACK_ONLY_K_B = 1.0
 K_B_RANGE = (0.0, 2.0)  # paper Sec. IV.C: a_ff and a_fb are both in [-1, 1], so k_b in [0, 2]
 CURVE_BY = ("method", "k_b", "gait", "variant")
-PLOT_PANELS = ("reward", "episode_length")  # curves figures: one panel each, top to bottom
+# curves figures: the panels `[plot] panels` may list (drawn top to bottom in its order), each with
+# the SeedCurve field it draws and its y-axis label; repro/plots.py draws from this table alone
+PLOT_PANELS: dict[str, tuple[str, str]] = {
+    "reward": ("reward", "reward per episode"),
+    "episode_length": ("ep_len", "episode length (steps)"),
+}
 FULL_CHECKPOINT_EVERY = 100_000  # timesteps: at most ~100 s of work lost to a crash at ~1000 steps/s
 DEFAULT_SEEDS = 3
 DEFAULT_SMOKE_SEEDS = 1
@@ -32,7 +37,6 @@ MAX_SEEDS = 1000  # far beyond any study; a typo of 10**9 seeds must fail here, 
 _CURVES_REQUIRED = {"title", "kind", "robot", "gaits", "methods", "k_b", "steps", "smoke"}
 _CURVES_OPTIONAL = {"reward", "seeds", "ppo", "variants", "plot"}
 _DERIVED_REQUIRED = {"title", "kind", "source"}
-_DERIVED_OPTIONAL = {"plot"}
 _SMOKE_REQUIRED = {"steps"}
 _SMOKE_OPTIONAL = {"seeds", "ppo"}
 _PLOT_KEYS = {"curve_by", "smoothing", "panels"}
@@ -198,13 +202,17 @@ def _load(path: Path, chain: tuple[Path, ...]) -> Spec:
     title = raw.get("title")
     if not isinstance(title, str) or not title.strip():
         raise ReproError(f"{where}: key 'title' = {title!r}; allowed: a non-empty string")
-    plot = _plot(where, raw.get("plot", {}))
     if kind != "curves":
-        check_keys(where, raw, _DERIVED_REQUIRED, _DERIVED_OPTIONAL)
+        if "plot" in raw:  # its keys shape curves; accepted here, they would be silently ignored
+            raise ReproError(f"{where}: key 'plot' is not allowed in a spec of kind '{kind}' ([plot] with "
+                             f"{', '.join(sorted(_PLOT_KEYS))} draws 'curves' figures); allowed keys: "
+                             f"{', '.join(sorted(_DERIVED_REQUIRED))}")
+        check_keys(where, raw, _DERIVED_REQUIRED)
         sources = _sources(where, path, raw["source"], chain + (path.resolve(),))
-        return Spec(figure=path.stem, path=path, title=title, kind=kind, plot=plot, sources=sources)
+        return Spec(figure=path.stem, path=path, title=title, kind=kind, plot={}, sources=sources)
 
     check_keys(where, raw, _CURVES_REQUIRED, _CURVES_OPTIONAL)
+    plot = _plot(where, raw.get("plot", {}))
     robot = _robot(where, raw["robot"])
     gaits = _gaits(where, raw["gaits"], robot)
     reward = _reward(where, raw["reward"]) if "reward" in raw else None
@@ -382,7 +390,7 @@ def _plot(where: str, value: Any) -> dict[str, Any]:
     if "smoothing" in value:
         _count(pwhere, "smoothing", value["smoothing"])
     if "panels" in value:
-        _string_list(pwhere, "panels", value["panels"], PLOT_PANELS, "each value is one panel")
+        _string_list(pwhere, "panels", value["panels"], list(PLOT_PANELS), "each value is one panel")
     return dict(value)
 
 

@@ -57,6 +57,17 @@ def test_bad_usage_exits_2_without_a_traceback(args: list[str], message: str, re
     assert message in result.stderr and "Traceback" not in result.stderr
 
 
+def test_output_into_a_closed_pipe_exits_quietly_like_head_expects() -> None:
+    """`repro list | head`: the reader is gone before the first write; no traceback, exit 128 + SIGPIPE."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "repro.cli", "gait", "list"], cwd=ROOT, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc.stdout.close()  # before the child has imported anything, so its first write meets a closed pipe
+    stderr = proc.stderr.read()
+    assert proc.wait(timeout=120) == 128 + signal.SIGPIPE
+    assert stderr == ""
+
+
 def test_gait_list_names_robot_period_and_reward(repro) -> None:
     result = repro("gait", "list")
     assert result.returncode == 0

@@ -285,6 +285,21 @@ def test_fig12_bars_missing_infeasible_stale_and_corrupt(capsys: pytest.CaptureF
     assert bars[row] == pytest.approx((0.3, 3.0))
 
 
+def test_fig12_gives_each_robot_its_own_bar_colour() -> None:
+    """A robot added as data (narrow_biped) must not be drawn in another robot's colour."""
+    gaits = ("biped_walk", "narrow_biped_walk", "a1_trot", "biped_hop")
+    robots = {"biped_walk": "biped", "narrow_biped_walk": "narrow_biped", "a1_trot": "a1", "biped_hop": "biped"}
+    ranges = tuple(plots.Range(g, robots[g], knob, 0, 0.5, 2.0) for g in gaits for knob in adaptation.KNOBS)
+    data = plots.FigureRanges(figure="fig12", smoke=False, gaits=gaits, ranges=ranges, missing=(), commits=("abc",),
+                              steps={"biped": 1, "narrow_biped": 1, "a1": 1})
+    fig = plots.ranges_figure(load_spec("fig12"), data)
+    rows = list(reversed(gaits))
+    for ax in fig.axes:
+        colour = {rows[round(p.get_y() + p.get_height() / 2)]: p.get_facecolor() for p in ax.patches}
+        assert colour["biped_walk"] == colour["biped_hop"]
+        assert len({colour[g] for g in ("biped_walk", "narrow_biped_walk", "a1_trot")}) == 3
+
+
 def test_fig12_smoke_with_nothing_evaluated(capsys: pytest.CaptureFixture) -> None:
     written = plots.plot_figure(load_spec("fig12"), smoke=True)
     assert [p.name for p in written] == ["fig12_smoke.png", "fig12_smoke.pdf"]

@@ -241,8 +241,9 @@ def test_cli_report_fig_prints_a_study_curve_by_curve_against_the_first(repro, t
     spec = tmp_path / "study.toml"
     spec.write_text(SPEC.format(steps="4096\nseeds = 2") + '\n[variants.a]\nlearning_rate = 1e-4\n\n[variants.b]\nlearning_rate = 2e-4\n')
     finals = {("a", 0): 100.0, ("a", 1): 200.0, ("b", 0): 300.0, ("b", 1): 500.0}
+    lengths = {("a", 0): 400.0, ("a", 1): 400.0, ("b", 0): 900.0, ("b", 1): 900.0}  # b stays up 500 steps longer
     for config in expand(load_spec(str(spec)), smoke=True):
-        write_run(config, [finals[config.variant, config.seed]] * 4)
+        write_run(config, [finals[config.variant, config.seed]] * 4, [lengths[config.variant, config.seed]] * 4)
     (tmp_path / "figures").mkdir()
     done = repro("report", str(spec), "--smoke")
     assert done.returncode == 0, done.stderr
@@ -252,4 +253,6 @@ def test_cli_report_fig_prints_a_study_curve_by_curve_against_the_first(repro, t
     (row,) = [line for line in lines if line.startswith("| b | 250 (95% CI [")]
     low, high = (float(x) for x in row.split("[")[1].split("]")[0].split(", "))
     assert 100 <= low < 250 < high <= 400  # a resampled mean lies in [100, 200], b's in [300, 500]
+    assert row.endswith("| 500 (95% CI [500, 500]) |")  # final episode lengths: 900 - 400 in every resample
+    assert "| 150 (95% CI [100, 200]) | " in done.stdout and "| 400 (95% CI [400, 400]) |" in done.stdout
     assert not list((tmp_path / "figures").iterdir()), "REPORT.md is left alone"

@@ -141,6 +141,14 @@ def test_derived_spec_with_unknown_source(tmp_path: Path) -> None:
         load_spec(str(path))
 
 
+def test_a_plot_table_in_a_derived_spec_is_refused_not_ignored(tmp_path: Path) -> None:
+    """Fig. 10-12 draw no curves: a [plot] there would change nothing, so it must not pass silently."""
+    path = write(tmp_path, 'title = "x"\nkind = "adaptation"\nsource = "fig8"\n\n[plot]\nsmoothing = 5\n')
+    with pytest.raises(ReproError, match=r"myfig.toml: key 'plot' is not allowed in a spec of kind 'adaptation' .*"
+                                         r"'curves' figures\); allowed keys: kind, source, title"):
+        load_spec(str(path))
+
+
 def test_every_paper_figure_spec_is_valid() -> None:
     assert figure_names() == ["fig5", "fig6", "fig7", "fig8", "fig9", "fig10", "fig11", "fig12"]
     for figure in figure_names():
