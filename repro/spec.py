@@ -288,14 +288,18 @@ def _string_list(where: str, key: str, value: Any, allowed: tuple[str, ...] | li
     return tuple(value)
 
 
+def _one_of(where: str, key: str, value: Any, names: list[str]) -> str:
+    """A name from a data folder (robots, reward mixes), with the closest one suggested."""
+    if value not in names:
+        hint = closest(value, names) if isinstance(value, str) else ""
+        raise ReproError(f"{where}: key '{key}' = {value!r}{hint}; allowed: {', '.join(names)}")
+    return value
+
+
 def _robot(where: str, value: Any) -> str:
     from repro.robots import robot_names
 
-    names = robot_names()
-    if value not in names:
-        hint = closest(value, names) if isinstance(value, str) else ""
-        raise ReproError(f"{where}: key 'robot' = {value!r}{hint}; allowed: {', '.join(names)}")
-    return value
+    return _one_of(where, "robot", value, robot_names())
 
 
 def _gaits(where: str, value: Any, robot: str) -> tuple[str, ...]:
@@ -319,11 +323,7 @@ def _gaits(where: str, value: Any, robot: str) -> tuple[str, ...]:
 def _reward(where: str, value: Any) -> str:
     from repro.rewards import mix_names
 
-    names = mix_names()
-    if value not in names:
-        hint = closest(value, names) if isinstance(value, str) else ""
-        raise ReproError(f"{where}: key 'reward' = {value!r}{hint}; allowed: {', '.join(names)}")
-    return value
+    return _one_of(where, "reward", value, mix_names())
 
 
 def _k_b(where: str, value: Any) -> tuple[float, ...]:
