@@ -15,7 +15,7 @@ from types import ModuleType
 
 from repro.cache import RunState, lock_holder, remove_run, run_dir, run_folders, run_key, run_state
 from repro.errors import ReproError
-from repro.launch import BACKENDS, launch
+from repro.launch import BACKENDS, launch, live_progress
 from repro.spec import RunConfig, Spec, expand, figure_names, load_spec, spec_path
 
 
@@ -84,9 +84,18 @@ def _counts(states: Iterable[RunState]) -> str:
 
 
 def _describe(folder: Path, state: RunState) -> str:
+    """A run's state; for one training now, also how far it has got since its last checkpoint and
+    when it should end (what the launcher shows live on a terminal, for launches in the background)."""
     text = state.describe()
     holder = lock_holder(folder)
-    return f"{text}, running (pid {holder})" if holder is not None else text
+    if holder is None:
+        return text
+    progress = live_progress(folder, state.config.steps) if state.config is not None else None
+    if progress is None:
+        return f"{text}, running (pid {holder})"
+    steps, speed, eta = progress
+    now = f"now at {steps:,}, " if steps > state.steps else ""  # past what the cache holds yet
+    return f"{text}, running (pid {holder}): {now}{speed:,.0f} steps/s, about {eta} left"
 
 
 def _failure(state: RunState, indent: str) -> str:

@@ -418,7 +418,7 @@ class _Display:
         self.counts[status] = self.counts.get(status, 0) + 1
         label = {"trained": "done", "failed": "FAILED"}.get(status, status)
         if status == "trained":
-            message += f" in {_duration(time.monotonic() - run.started)}"
+            message += f" in {duration_text(time.monotonic() - run.started)}"
         self.event(run, label, message)
 
     def refresh(self, active: list[_Run]) -> None:
@@ -426,20 +426,18 @@ class _Display:
             return
         lines, rate = [], 0.0
         for run in active:
-            progress = _progress(run.folder)
-            if "timesteps" not in progress:
+            progress = live_progress(run.folder, run.config.steps)
+            if progress is None:
                 lines.append(f"  {run.config.name:<40} starting")
                 continue
-            run.done_steps, total = int(progress["timesteps"]), run.config.steps
-            speed = float(progress.get("steps_per_s", 0.0))
+            run.done_steps, speed, eta = progress
             rate += speed
-            eta = _duration((total - run.done_steps) / speed) if speed > 0 else "?"
-            lines.append(f"  {run.config.name:<40} {run.done_steps:>10,}/{total:,}  {speed:>6.0f} steps/s  ETA {eta}")
+            lines.append(f"  {run.config.name:<40} {run.done_steps:>10,}/{run.config.steps:,}  {speed:>6.0f} steps/s  ETA {eta}")
         for figure in dict.fromkeys(r.config.figure for r in self.runs):
             mine = [r for r in self.runs if r.config.figure == figure]
             done = sum(r.status in ("trained", "cache hit") for r in mine)
             left = sum(r.config.steps - r.done_steps for r in mine if r.status in ("pending", "running"))
-            eta = "0s" if left <= 0 else _duration(left / rate) if rate > 0 else "?"
+            eta = "0s" if left <= 0 else duration_text(left / rate) if rate > 0 else "?"
             lines.append(f"{figure}: {done}/{len(mine)} runs done, ETA {eta}")
         self._erase()
         self.out.write("".join(line + "\n" for line in lines))
@@ -450,22 +448,25 @@ class _Display:
         """The tally; exit code 1 if any run failed, 130 if any was interrupted (with how to resume)."""
         self._erase()
         parts = ", ".join(f"{n} {status}" for status, n in sorted(self.counts.items()))
-        print(f"{len(self.runs)} runs: {parts} ({_duration(time.monotonic() - self.t0)})", file=self.out, flush=True)
+        print(f"{len(self.runs)} runs: {parts} ({duration_text(time.monotonic() - self.t0)})", file=self.out, flush=True)
         if self.counts.get("interrupted"):
             print(f"Interrupted. Resume with: {resume_hint}", file=self.out, flush=True)
             return 130
         return 1 if self.counts.get("failed") else 0
 
 
-def _progress(folder: Path) -> dict[str, Any]:
+def live_progress(folder: Path, total: int) -> tuple[int, float, str] | None:
+    """A training run's own last report (progress.json, rewritten every PPO iteration): steps done,
+    steps/s and the time left at that rate; None before its first report or if it is unreadable."""
     try:
         progress = read_json(folder / PROGRESS_FILE)
-    except (OSError, ValueError):
-        return {}
-    return progress if isinstance(progress, dict) else {}
+        steps, speed = int(progress["timesteps"]), float(progress.get("steps_per_s", 0.0))
+    except (OSError, ValueError, TypeError, KeyError):
+        return None
+    return steps, speed, duration_text(max(total - steps, 0) / speed) if speed > 0 else "?"
 
 
-def _duration(seconds: float) -> str:
+def duration_text(seconds: float) -> str:
     seconds = int(round(seconds))
     hours, rest = divmod(seconds, 3600)
     minutes, secs = divmod(rest, 60)

@@ -156,6 +156,24 @@ def test_a_run_locked_elsewhere_is_skipped_with_the_holders_pid(tmp_path: Path, 
     assert [p.name for p in folder.iterdir()] == [".lock"], "nothing was trained"
 
 
+def test_list_shows_a_running_runs_speed_and_time_left(tmp_path: Path, repro, hold_lock) -> None:
+    """For a launch in the background, `repro list` is where its progress shows (from progress.json)."""
+    spec = tmp_path / "background.toml"
+    spec.write_text(SPEC.format(steps=1024))
+    config = expand(load_spec(str(spec)))[0]  # seed 0, 1,000,000 steps
+    folder = run_dir(config)
+    folder.mkdir(parents=True)
+    (folder / "config.json").write_text(json.dumps({"config": config.to_dict()}))
+    (folder / "progress.json").write_text(json.dumps({"timesteps": 10_000, "total": 1_000_000, "steps_per_s": 1000.0}))
+    holder = hold_lock(folder)
+    listed = repro("list", str(spec)).stdout
+    # 990,000 steps left at 1,000 steps/s: 990 s
+    assert f"running (pid {holder.pid}): now at 10,000, 1,000 steps/s, about 16m30s left" in listed, listed
+    holder.kill()
+    holder.wait()
+    assert "running (pid" not in repro("list", str(spec)).stdout
+
+
 def test_an_adaptation_spec_trains_its_source_then_measures_ranges(tmp_path: Path, repro) -> None:
     (tmp_path / "walk.toml").write_text(SPEC.format(steps=1024).replace('"biped_stepping"', '"biped_walk"'))
     spec = tmp_path / "ranges.toml"
