@@ -244,6 +244,27 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_replay(args: argparse.Namespace) -> int:
+    replay = _lazy("repro.replay")
+    specs = _specs(args.figures)
+    if args.figures == ["all"]:
+        specs = [spec for spec in specs if spec.kind == "curves"]
+    for spec in specs:  # all checked before the first replay
+        replay.check_replayable(spec)
+    for spec in specs:
+        actions = "exploration noise, the policy's own std" if args.noise else "deterministic: the policy's mean"
+        print(f"{spec.figure}{' (SHORTENED smoke runs)' if args.smoke else ''}: each policy replayed ({actions}), "
+              "and each gait's feedforward alone", flush=True)
+        replays, missing = replay.replay_figure(spec, args.smoke, args.episodes, args.noise,
+                                                say=lambda line: print(f"  {line}", flush=True))
+        for line in replay.summary(replays):
+            print(line)
+        for name in missing:
+            print(f"not replayed: {name}")
+        print(f"wrote {replay.write(spec, replays, args.smoke, args.noise)}")
+    return 0
+
+
 def _cmd_probe(args: argparse.Namespace) -> int:
     probe = _lazy("repro.probe")
     result = probe.probe(probe.find_run(args.figure, args.run, args.smoke))
@@ -335,6 +356,16 @@ def _parser() -> argparse.ArgumentParser:
                    "(default: 0.5, as the figures' INL runs start)")
     p.add_argument("--max-steps", type=_positive, metavar="N", help="episode length limit (default: the env's 1000)")
     p.set_defaults(handler=_cmd_evaluate)
+
+    p = commands.add_parser("replay", help="replay every finished policy of a figure and each gait's feedforward "
+                            "alone: episode length, return, distance (results/replays/)")
+    p.add_argument("figures", nargs="+", metavar="FIG", help="curves figures or spec files ('all': every curves figure)")
+    p.add_argument("--smoke", action="store_true", help="the spec's shortened runs (labelled as such)")
+    p.add_argument("--episodes", type=_positive, default=1, metavar="N",
+                   help="episodes per policy, reset seeds 0..N-1 (default: %(default)s; the start is deterministic, "
+                        "so more only differ with --noise)")
+    p.add_argument("--noise", action="store_true", help="actions drawn as training explores, not the mean")
+    p.set_defaults(handler=_cmd_replay)
 
     p = commands.add_parser("probe", help="a run's first PPO update, step by step: how far each Adam step moves "
                             "the policy (mean action, KL, samples outside the clip range) and the gradient norms")

@@ -26,7 +26,7 @@ from conftest import SPEC
 
 @pytest.mark.parametrize(
     "command", [[], ["list"], ["run"], ["status"], ["clean"], ["plot"], ["report"], ["bench"], ["gait"],
-                ["gait", "list"], ["gait", "show"], ["render"], ["evaluate"], ["probe"]],
+                ["gait", "list"], ["gait", "show"], ["render"], ["evaluate"], ["replay"], ["probe"]],
 )
 def test_help_everywhere(command: list[str], repro) -> None:
     result = repro(*command, "--help")

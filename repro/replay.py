@@ -1,0 +1,120 @@
+"""`repro replay FIG`: every finished policy of a figure, replayed, beside each gait's feedforward.
+
+A training curve is the return of the exploring policy; what a run learned is its policy's mean
+action, played without noise (or, with `noise`, with the policy's own exploration). This replays
+each complete run of a curves spec with `repro.evaluate` (the run's method, k_b and reward mix from
+its config.json) and each gait's feedforward alone for reference, prints one line per episode
+and a line per curve (seed means), and writes results/replays/<figure>[_smoke][_noise].csv with a
+.json beside it (command, commit, library versions, and the key and commit of every run replayed).
+Study policies are not committed (.gitignore), so this CSV is what keeps their replays.
+"""
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from repro import paths
+from repro.cache import POLICY_FILE, atomic_write_json, atomic_write_text, csv_text, read_json, run_dir, run_key, run_state
+from repro.errors import ReproError
+from repro.evaluate import Episode, evaluate
+from repro.spec import RunConfig, Spec, expand
+
+FEEDFORWARD = "feedforward alone"
+COLUMNS = ("curve", "run", "seed", "episode", "length", "fell", "return", "return_per_step", "distance_m",
+           "speed_m_s", "roll_deg", "pitch_deg", "yaw_deg")
+
+
+@dataclass(frozen=True)
+class Replay:
+    curve: str  # the run's name without its seed, or "<gait> feedforward alone"
+    run: str
+    seed: int | None
+    episodes: tuple[Episode, ...]
+
+
+def curve_name(config: RunConfig) -> str:
+    """A run's name without its seed: the runs that one curve of the figure averages."""
+    return config.name.removesuffix("_smoke").removesuffix(f"_s{config.seed}")
+
+
+def check_replayable(spec: Spec) -> None:
+    """Only curves specs train policies; a derived figure's are its sources'."""
+    if spec.kind != "curves":
+        sources = " ".join(s.figure for s in spec.sources)
+        raise ReproError(f"{spec.path}: kind '{spec.kind}' trains no policies of its own; replay its source "
+                         f"figure(s) instead: repro replay {sources}")
+
+
+def replay_figure(spec: Spec, smoke: bool = False, episodes: int = 1, noise: bool = False,
+                  say: Callable[[str], None] = lambda line: None) -> tuple[list[Replay], list[str]]:
+    """Replays of each gait's feedforward, then of every complete run (spec order); and the runs
+    left out, with their state. `say` hears of each replay as it ends (they take seconds each)."""
+    check_replayable(spec)
+    configs = expand(spec, smoke=smoke)
+    replays, missing = [], []
+    for gait in dict.fromkeys(c.gait for c in configs):
+        replays.append(Replay(f"{gait} {FEEDFORWARD}", FEEDFORWARD, None, tuple(evaluate(gait))))
+        say(line(replays[-1].curve, replays[-1].episodes[0]))
+    for config in configs:
+        folder = run_dir(config)
+        state = run_state(folder)
+        if state.state != "done" or not (folder / POLICY_FILE).is_file():
+            missing.append(f"{config.name} ({state.describe() if state.state != 'done' else 'no policy.zip'})")
+            continue
+        played = tuple(evaluate(config.gait, folder / POLICY_FILE, episodes, noise))
+        replays.append(Replay(curve_name(config), config.name, config.seed, played))
+        for i, episode in enumerate(played):
+            say(line(f"{config.name} episode {i}", episode))
+    return replays, missing
+
+
+def line(what: str, e: Episode) -> str:
+    fell = "fell" if e.fell else "up"
+    return (f"{what:<48} {e.length:>5} steps ({fell:<4}) return {e.episode_return:>9.1f} "
+            f"({e.episode_return / e.length:+.3f}/step)  {e.distance_m:>6.2f} m  "
+            f"|roll| |pitch| |yaw| {' '.join(f'{a:.1f}' for a in e.mean_abs_rpy_deg)} deg")
+
+
+def summary(replays: list[Replay]) -> list[str]:
+    """One line per curve: its seeds' mean episode length and return, and each seed's length."""
+    lines = []
+    for curve in dict.fromkeys(r.curve for r in replays if r.seed is not None):
+        mine = [r for r in replays if r.curve == curve]
+        lengths = [np.mean([e.length for e in r.episodes]) for r in mine]
+        returns = [np.mean([e.episode_return for e in r.episodes]) for r in mine]
+        falls = sum(e.fell for r in mine for e in r.episodes)
+        count = sum(len(r.episodes) for r in mine)
+        lines.append(f"{curve}: {len(mine)} seed(s), mean length {np.mean(lengths):.0f} "
+                     f"({', '.join(f'{x:.0f}' for x in lengths)}), mean return {np.mean(returns):.1f}, "
+                     f"{falls} of {count} episodes fell")
+    return lines
+
+
+def write(spec: Spec, replays: list[Replay], smoke: bool, noise: bool) -> Path:
+    """results/replays/<figure>[_smoke][_noise].csv, one row per episode, and its .json."""
+    from repro.launch import meta_base
+
+    name = f"{spec.figure}{'_smoke' if smoke else ''}{'_noise' if noise else ''}"
+    out = paths.results_dir() / "replays" / f"{name}.csv"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    rows = [{"curve": r.curve, "run": r.run, "seed": "" if r.seed is None else r.seed, "episode": i,
+             "length": e.length, "fell": e.fell, "return": e.episode_return,
+             "return_per_step": e.episode_return / e.length, "distance_m": e.distance_m,
+             "speed_m_s": e.mean_forward_speed_m_s, "roll_deg": e.mean_abs_rpy_deg[0],
+             "pitch_deg": e.mean_abs_rpy_deg[1], "yaw_deg": e.mean_abs_rpy_deg[2]}
+            for r in replays for i, e in enumerate(r.episodes)]
+    runs = {c.name: c for c in expand(spec, smoke=smoke)}
+    sources = {}
+    for r in replays:
+        if r.seed is not None:
+            meta = read_json(run_dir(runs[r.run]) / "meta.json")
+            sources[r.run] = {"key": run_key(runs[r.run]), "git_commit": meta.get("git_commit")}
+    atomic_write_json(out.with_suffix(".json"), {
+        **meta_base(), "spec": str(spec.path), "smoke": smoke,
+        "actions": "exploration noise (the policy's own std)" if noise else "deterministic (the policy's mean)",
+        "runs": sources,
+    })
+    atomic_write_text(out, csv_text(rows, COLUMNS))
+    return out

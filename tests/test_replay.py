@@ -1,0 +1,65 @@
+"""`repro replay FIG`: every finished policy of a figure replayed beside its gait's feedforward."""
+
+import csv
+import json
+import re
+from pathlib import Path
+
+import pytest
+from conftest import SPEC
+
+from repro.cache import run_dir
+from repro.replay import COLUMNS, curve_name
+from repro.spec import expand, load_spec
+
+LINE = re.compile(r"^  (?P<what>.+?)\s+(?P<length>\d+) steps \((?P<state>fell|up)\s*\) return\s+(?P<ret>-?[\d.]+) ")
+
+
+def _lines(stdout: str) -> dict[str, tuple[int, str, float]]:
+    return {m["what"]: (int(m["length"]), m["state"], float(m["ret"])) for m in map(LINE.match, stdout.splitlines()) if m}
+
+
+def test_replay_plays_each_finished_policy_beside_the_feedforward_and_keeps_the_numbers(tmp_path: Path, repro) -> None:
+    spec = tmp_path / "study.toml"
+    spec.write_text(SPEC.format(steps="1024\nseeds = 2"))
+    results = tmp_path / "results"
+    trained = repro("run", str(spec), "--smoke", "--seeds", "1", results=results)  # seed 1 stays missing
+    assert trained.returncode == 0, trained.stdout + trained.stderr
+
+    done = repro("replay", str(spec), "--smoke", results=results)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("study (SHORTENED smoke runs): each policy replayed (deterministic")
+    lines = _lines(done.stdout)
+    # the stepping feedforward alone steps in place for the whole episode (docs/findings.md: return 1,363)
+    assert lines["biped_stepping feedforward alone"][:2] == (1000, "up")
+    assert lines["biped_stepping feedforward alone"][2] == pytest.approx(1362.6, abs=0.05)
+    seed0, seed1 = expand(load_spec(str(spec)), smoke=True)
+    assert "not replayed: INL_kb0.5_biped_stepping_s1_smoke (missing)" in done.stdout
+
+    # the same episode as `repro evaluate` with that run's policy
+    evaluated = repro("evaluate", "biped_stepping", "--policy", str(run_dir(seed0) / "policy.zip"), results=results)
+    row = evaluated.stdout.splitlines()[2].split()
+    played = lines[f"{seed0.name} episode 0"]
+    assert (played[0], "yes" if played[1] == "fell" else "no") == (int(row[1]), row[2])
+    assert played[2] == pytest.approx(float(row[3]), abs=0.05)
+    assert f"{curve_name(seed0)}: 1 seed(s), mean length {played[0]}" in done.stdout
+
+    out = results / "replays" / "study_smoke.csv"
+    assert f"wrote {out}" in done.stdout
+    rows = list(csv.DictReader(out.open()))
+    assert tuple(rows[0]) == COLUMNS
+    assert [(r["run"], r["seed"], r["length"]) for r in rows] == [
+        ("feedforward alone", "", "1000"), (seed0.name, "0", str(played[0]))]
+    assert float(rows[1]["return_per_step"]) == pytest.approx(float(rows[1]["return"]) / played[0])
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["smoke"] is True and meta["actions"].startswith("deterministic")
+    assert set(meta["runs"]) == {seed0.name}
+    assert run_dir(seed0).name.endswith(meta["runs"][seed0.name]["key"][:12])
+    assert {"git_commit", "versions", "command"} <= set(meta)
+
+
+def test_replay_of_a_derived_figure_names_its_sources(repro) -> None:
+    done = repro("replay", "fig12")
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert "kind 'adaptation' trains no policies of its own; replay its source figure(s) instead: repro replay fig8 fig9" \
+        in done.stderr
