@@ -177,6 +177,19 @@ def read_json(path: Path) -> Any:
     return json.loads(path.read_text(encoding="utf-8"))
 
 
+def run_commit(folder: Path) -> str | None:
+    """The run's git commit (10 hex digits, '+dirty' if the tree had edits), from its meta.json;
+    None without a readable one. What figures and replays name as a run's code."""
+    try:
+        meta = read_json(folder / META_FILE)
+    except (OSError, ValueError):
+        return None
+    commit = meta.get("git_commit") if isinstance(meta, dict) else None
+    if not commit:
+        return "unknown commit"
+    return f"{commit[:10]}{'+dirty' if meta.get('git_dirty') else ''}"
+
+
 def _read_object(path: Path) -> dict[str, Any]:
     """A JSON file that must hold an object (meta.json, progress.json): anything else is garbage."""
     obj = read_json(path)

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from repro import adaptation, paths, stats
-from repro.cache import CONFIG_FILE, CURVE_FILE, META_FILE, POLICY_FILE, read_curve, read_json, run_dir, run_state
+from repro.cache import CONFIG_FILE, CURVE_FILE, POLICY_FILE, read_curve, read_json, run_commit, run_dir, run_state
 from repro.spec import CURVE_BY, PLOT_PANELS, RunConfig, Spec, expand
 
 FIG_SIZE_IN = (9.0, 5.6)
@@ -85,18 +85,6 @@ def _label(config: RunConfig, axis: str) -> str:
     return f"k_b = {config.k_b:g}" if axis == "k_b" else str(getattr(config, axis))
 
 
-def _commit(folder: Path) -> str | None:
-    """The run's git commit (10 hex digits, '+dirty' if the tree had edits), from its meta.json."""
-    try:
-        meta = read_json(folder / META_FILE)
-    except (OSError, ValueError):
-        return None
-    commit = meta.get("git_commit") if isinstance(meta, dict) else None
-    if not commit:
-        return "unknown commit"
-    return f"{commit[:10]}{'+dirty' if meta.get('git_dirty') else ''}"
-
-
 def _seed_curve(config: RunConfig, folder: Path) -> SeedCurve | str:
     """The run's curve, or why it cannot be plotted."""
     try:
@@ -139,7 +127,7 @@ def load_curves(spec: Spec, smoke: bool) -> FigureRuns:
                 missing.append(f"{config.name} ({curve})")
                 continue
             seeds.append(curve)
-            commits.add(_commit(folder) or "no meta.json")
+            commits.add(run_commit(folder) or "no meta.json")
         groups.append(Group(label, tuple(members), tuple(seeds)))
     return FigureRuns(
         figure=spec.figure, smoke=smoke, curve_by=axis, window=int(spec.plot.get("smoothing", 1)),
@@ -236,7 +224,7 @@ def load_ranges(spec: Spec, smoke: bool) -> FigureRanges:
         except (OSError, ValueError, AttributeError) as exc:
             missing.append(f"{config.name} (corrupt {RANGE_FILE} or {CONFIG_FILE}: {exc})")
             continue
-        commits.add(_commit(source) or "no meta.json")
+        commits.add(run_commit(source) or "no meta.json")
     return FigureRanges(
         figure=spec.figure, smoke=smoke, gaits=tuple(dict.fromkeys(c.gait for c in configs)), ranges=tuple(ranges),
         missing=tuple(missing), commits=tuple(sorted(commits)), steps={c.robot: c.steps for c in configs},

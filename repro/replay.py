@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from repro import paths
-from repro.cache import POLICY_FILE, atomic_write_json, atomic_write_text, csv_text, read_json, run_dir, run_key, run_state
+from repro.cache import POLICY_FILE, atomic_write_json, atomic_write_text, csv_text, run_commit, run_dir, run_key, run_state
 from repro.errors import ReproError
 from repro.evaluate import Episode, evaluate
 from repro.spec import RunConfig, Spec, expand
@@ -30,7 +30,7 @@ COLUMNS = ("curve", "run", "seed", "episode", "length", "fell", "return", "retur
 class Replay:
     curve: str  # the run's name without its seed, or "<gait> feedforward alone"
     run: str
-    seed: int | None
+    config: RunConfig | None  # None for the feedforward alone
     episodes: tuple[Episode, ...]
 
 
@@ -64,7 +64,7 @@ def replay_figure(spec: Spec, smoke: bool = False, episodes: int = 1, noise: boo
             missing.append(f"{config.name} ({state.describe() if state.state != 'done' else 'no policy.zip'})")
             continue
         played = tuple(evaluate(config.gait, folder / POLICY_FILE, episodes, noise))
-        replays.append(Replay(curve_name(config), config.name, config.seed, played))
+        replays.append(Replay(curve_name(config), config.name, config, played))
         for i, episode in enumerate(played):
             say(line(f"{config.name} episode {i}", episode))
     return replays, missing
@@ -80,7 +80,7 @@ def line(what: str, e: Episode) -> str:
 def summary(replays: list[Replay]) -> list[str]:
     """One line per curve: its seeds' mean episode length and return, and each seed's length."""
     lines = []
-    for curve in dict.fromkeys(r.curve for r in replays if r.seed is not None):
+    for curve in dict.fromkeys(r.curve for r in replays if r.config is not None):
         mine = [r for r in replays if r.curve == curve]
         lengths = [np.mean([e.length for e in r.episodes]) for r in mine]
         returns = [np.mean([e.episode_return for e in r.episodes]) for r in mine]
@@ -99,18 +99,14 @@ def write(spec: Spec, replays: list[Replay], smoke: bool, noise: bool) -> Path:
     name = f"{spec.figure}{'_smoke' if smoke else ''}{'_noise' if noise else ''}"
     out = paths.results_dir() / "replays" / f"{name}.csv"
     out.parent.mkdir(parents=True, exist_ok=True)
-    rows = [{"curve": r.curve, "run": r.run, "seed": "" if r.seed is None else r.seed, "episode": i,
+    rows = [{"curve": r.curve, "run": r.run, "seed": "" if r.config is None else r.config.seed, "episode": i,
              "length": e.length, "fell": e.fell, "return": e.episode_return,
              "return_per_step": e.episode_return / e.length, "distance_m": e.distance_m,
              "speed_m_s": e.mean_forward_speed_m_s, "roll_deg": e.mean_abs_rpy_deg[0],
              "pitch_deg": e.mean_abs_rpy_deg[1], "yaw_deg": e.mean_abs_rpy_deg[2]}
             for r in replays for i, e in enumerate(r.episodes)]
-    runs = {c.name: c for c in expand(spec, smoke=smoke)}
-    sources = {}
-    for r in replays:
-        if r.seed is not None:
-            meta = read_json(run_dir(runs[r.run]) / "meta.json")
-            sources[r.run] = {"key": run_key(runs[r.run]), "git_commit": meta.get("git_commit")}
+    sources = {r.run: {"key": run_key(r.config), "git_commit": run_commit(run_dir(r.config))}
+               for r in replays if r.config is not None}
     atomic_write_json(out.with_suffix(".json"), {
         **meta_base(), "spec": str(spec.path), "smoke": smoke,
         "actions": "exploration noise (the policy's own std)" if noise else "deterministic (the policy's mean)",

@@ -7,6 +7,7 @@ and what is allowed.
 
 import math
 import re
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -195,10 +196,7 @@ def _load(path: Path, chain: tuple[Path, ...]) -> Spec:
     where = str(path)
     if "kind" not in raw:
         raise ReproError(f"{where}: missing required key 'kind'; allowed: {', '.join(KINDS)}")
-    kind = raw["kind"]
-    if kind not in KINDS:
-        hint = closest(str(kind), KINDS) if isinstance(kind, str) else ""
-        raise ReproError(f"{where}: key 'kind' = {kind!r}{hint}; allowed: {', '.join(KINDS)}")
+    kind = _one_of(where, "kind", raw["kind"], KINDS)
     title = raw.get("title")
     if not isinstance(title, str) or not title.strip():
         raise ReproError(f"{where}: key 'title' = {title!r}; allowed: a non-empty string")
@@ -288,8 +286,8 @@ def _string_list(where: str, key: str, value: Any, allowed: tuple[str, ...] | li
     return tuple(value)
 
 
-def _one_of(where: str, key: str, value: Any, names: list[str]) -> str:
-    """A name from a data folder (robots, reward mixes), with the closest one suggested."""
+def _one_of(where: str, key: str, value: Any, names: Sequence[str]) -> str:
+    """One of the allowed names (a robot, a reward mix, a curve axis), with the closest one suggested."""
     if value not in names:
         hint = closest(value, names) if isinstance(value, str) else ""
         raise ReproError(f"{where}: key '{key}' = {value!r}{hint}; allowed: {', '.join(names)}")
@@ -383,10 +381,8 @@ def _plot(where: str, value: Any) -> dict[str, Any]:
         )
     pwhere = f"{where}: [plot]"
     check_keys(pwhere, value, set(), _PLOT_KEYS)
-    if "curve_by" in value and value["curve_by"] not in CURVE_BY:
-        curve_by = value["curve_by"]
-        hint = closest(curve_by, CURVE_BY) if isinstance(curve_by, str) else ""
-        raise ReproError(f"{pwhere}: key 'curve_by' = {curve_by!r}{hint}; allowed: {', '.join(CURVE_BY)}")
+    if "curve_by" in value:
+        _one_of(pwhere, "curve_by", value["curve_by"], CURVE_BY)
     if "smoothing" in value:
         _count(pwhere, "smoothing", value["smoothing"])
     if "panels" in value:
