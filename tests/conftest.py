@@ -77,3 +77,8 @@ def hold_lock() -> Iterator[Callable[[Path], subprocess.Popen]]:
     for holder in holders:
         holder.kill()
         holder.wait()
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--update-goldens", action="store_true",
+                     help="rewrite tests/goldens.json from the current code (after bumping repro.behaviour.BEHAVIOUR)")

@@ -1,0 +1,13 @@
+"""The behaviour version: the one number in a run key that stands for the code.
+
+A run key holds the run's resolved settings, its parsed data and the library versions, and this
+number in place of the source code. Bump it by hand, with a line below, whenever a change makes a
+run produce different numbers on purpose; tests/test_golden.py fails on any change that does so
+without a bump. Refactors, comments and renames leave it (and every cached run) alone.
+
+Changelog (version: what changed, why, which runs it stales)
+  1: the code of commit 48e1fff (Figs. 5-7 at 3 seeds, part of Figs. 8 and 9); runs keyed before
+     behaviour versions existed at that code were re-keyed to version 1, none retrained.
+"""
+
+BEHAVIOUR = 1
