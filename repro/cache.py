@@ -1,8 +1,9 @@
 """The run cache: run keys, run folders, their states, atomic writes and per-run locks.
 
-A run folder is results/<figure>/<name>-<key[:12]>/. The key hashes the run's config together with
-the code that trains it and the library versions, so changing any of them trains anew instead of
-silently reusing a stale result. Every file is written whole (temp file + os.replace) so a crash,
+A run folder is results/<figure>/<name>-<key[:12]>/. The key hashes the run's resolved settings,
+the parsed data it reads, the library versions and the behaviour version that stands for the code
+(repro/behaviour.py, guarded by tests/test_golden.py), so changing what a run computes trains anew
+instead of silently reusing a stale result, while a refactor or a comment retrains nothing. Every file is written whole (temp file + os.replace) so a crash,
 Ctrl-C or kill -9 leaves either the old file or the new one, never half of one.
 """
 
@@ -26,12 +27,15 @@ from pathlib import Path
 from typing import Any
 
 from repro import paths
+from repro.behaviour import BASELINES, BEHAVIOUR
 from repro.errors import ReproError
 from repro.spec import RunConfig
+from repro.tomlfile import read_toml
 
 LABELS = ("figure", "name", "variant")  # RunConfig fields that name a run without changing how it trains
 
-FINGERPRINT_MODULES = ("robots", "sim", "feedforward", "action", "rewards", "env", "train")
+PROSE_KEYS = ("description", "design", "hung_lift_cm")  # robot and gait keys that change no number: text, and
+# the foot lift a test expects of a gait
 LIBRARIES = ("torch", "pybullet", "stable_baselines3", "gymnasium", "numpy")
 INTEGER_CURVE_COLUMNS = ("timesteps", "episodes", "failures")
 CURVE_COLUMNS = ("timesteps", "ep_rew_mean", "ep_rew_std", "ep_len_mean", "episodes", "failures", "wall_s", "steps_per_s")
@@ -79,38 +83,50 @@ def csv_text(rows: list[dict[str, Any]], columns: tuple[str, ...]) -> str:
     return out.getvalue()
 
 
-# --- keys ----------------------------------------------------------------------------------------
+# --- keys ---------------------------------------------------------------------------------------
 
-def _digest(files: list[Path]) -> str:
-    """sha256 over (path within the checkout, bytes) of each file, sorted by path."""
-    def name(path: Path) -> str:
-        return (path.relative_to(paths.ROOT) if path.is_relative_to(paths.ROOT) else path).as_posix()
-
-    digest = hashlib.sha256()
-    for path in sorted(files, key=name):
-        digest.update(name(path).encode() + b"\0")
-        digest.update(hashlib.sha256(path.read_bytes()).digest())
-    return digest.hexdigest()
+def canonical_json(obj: Any) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"))
 
 
-@cache
-def code_fingerprint() -> str:
-    """The simulation and training code: editing any of it retrains every run."""
-    return _digest([paths.PACKAGE_DIR / f"{module}.py" for module in FINGERPRINT_MODULES])
+def key_settings(config: RunConfig) -> dict[str, Any]:
+    """The resolved settings that reach the simulation or the learner: the config minus its labels,
+    and minus every option at the value that reproduces the behaviour from before it existed, so
+    that adding an option leaves every existing key as it was (behaviour.BASELINES)."""
+    settings = {k: v for k, v in config.to_dict().items() if k not in LABELS}
+    for option, baseline in BASELINES.items():
+        section, _, name = option.rpartition(".")
+        table = settings.get(section) if section else settings
+        if isinstance(table, dict) and name in table and _same_value(table[name], baseline):
+            del table[name]
+    return settings
 
 
-def data_fingerprint(config: RunConfig) -> str:
-    """The data files this run reads: its robot table and URDF, its gait, the reward mixes.
+def _same_value(value: Any, baseline: Any) -> bool:
+    return canonical_json(value) == canonical_json(baseline) or (
+        isinstance(value, (int, float)) and isinstance(baseline, (int, float)) and float(value) == float(baseline)
+        and not isinstance(value, bool) and not isinstance(baseline, bool))
 
-    Only these: adding a gait or a robot must not invalidate every other run's cache.
-    """
+
+def _table(path: Path) -> dict[str, Any]:
+    """A data file as parsed, without its prose (comments are gone with parsing; these keys are text)."""
+    return {k: v for k, v in read_toml(path).items() if k not in PROSE_KEYS}
+
+
+def data_content(config: RunConfig) -> dict[str, Any]:
+    """The parsed data this run reads: its robot table, its URDF's bytes (PyBullet parses those),
+    its gait and its reward mix. A comment, a reordering or another robot's, gait's or mix's edit
+    leaves it as it is."""
     from repro.robots import load_robot
 
     robot = load_robot(config.robot)
-    files = [paths.ROBOTS_DIR / f"{config.robot}.toml", paths.GAITS_DIR / f"{config.gait}.toml", paths.DATA_DIR / "rewards.toml"]
-    if robot.urdf_path.is_relative_to(paths.ROOT):
-        files.append(robot.urdf_path)
-    return _digest(files)
+    mixes = read_toml(paths.DATA_DIR / "rewards.toml")
+    return {
+        "robot": _table(paths.ROBOTS_DIR / f"{config.robot}.toml"),
+        "urdf": hashlib.sha256(robot.urdf_path.read_bytes()).hexdigest(),
+        "gait": _table(paths.GAITS_DIR / f"{config.gait}.toml"),
+        "reward": mixes.get(config.reward),
+    }
 
 
 @cache
@@ -126,14 +142,43 @@ def library_versions() -> dict[str, str]:
 
 
 def key_ingredients(config: RunConfig) -> dict[str, Any]:
-    """What the key hashes: the config minus its labels (figure, name, variant), the code and the libraries."""
-    settings = {k: v for k, v in config.to_dict().items() if k not in LABELS}
-    return {"config": settings, "code": code_fingerprint(), "data": data_fingerprint(config), "versions": library_versions()}
+    """What the key hashes: the behaviour version (for the code), the settings, the data, the libraries."""
+    return {"behaviour": BEHAVIOUR, "settings": key_settings(config), "data": data_content(config),
+            "versions": library_versions()}
 
 
 def run_key(config: RunConfig) -> str:
-    canonical = json.dumps(key_ingredients(config), sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(canonical.encode()).hexdigest()
+    return hashlib.sha256(canonical_json(key_ingredients(config)).encode()).hexdigest()
+
+
+def config_record(config: RunConfig) -> dict[str, Any]:
+    """A run folder's config.json: its key, what the key hashes, and the whole config (labels too)."""
+    return {"key": run_key(config), **key_ingredients(config), "config": config.to_dict()}
+
+
+def stale_reason(folder: Path, config: RunConfig) -> str | None:
+    """Why the run in `folder` is not this checkout's run of `config` (None if it is): the first of
+    behaviour version, library versions, data and settings that differs from what it recorded."""
+    if folder.name.endswith(run_key(config)[:12]):
+        return None
+    try:
+        recorded = read_json(folder / CONFIG_FILE)
+    except (OSError, ValueError):
+        recorded = {}
+    if "behaviour" not in recorded:
+        return "keyed by source code, before behaviour versions"
+    if recorded["behaviour"] != BEHAVIOUR:
+        return f"behaviour version {recorded['behaviour']}, the code is at {BEHAVIOUR}"
+    versions = library_versions()
+    changed = [f"{name} {recorded.get('versions', {}).get(name)} (now {versions[name]})"
+               for name in versions if recorded.get("versions", {}).get(name) != versions[name]]
+    if changed:
+        return "other library versions: " + ", ".join(changed)
+    data = data_content(config)
+    changed = [part for part in data if recorded.get("data", {}).get(part) != data[part]]
+    if changed:
+        return f"its {', '.join(changed)} data changed"
+    return "other settings"
 
 
 def run_dir(config: RunConfig, key: str | None = None) -> Path:
@@ -198,9 +243,12 @@ def _read_object(path: Path) -> dict[str, Any]:
     return obj
 
 
+FINISHED = ("done", "diverged")  # states that a launch keeps as they are (only --force retrains them)
+
+
 @dataclass(frozen=True)
 class RunState:
-    """What a run folder holds. `state` is done | partial | missing | corrupt."""
+    """What a run folder holds. `state` is done | diverged | partial | missing | corrupt."""
 
     state: str
     steps: int = 0
@@ -216,6 +264,8 @@ class RunState:
             return f"corrupt ({'; '.join(self.problems)})"
         of = f" of {self.config.steps:,}" if self.config is not None else ""  # how far a long run has got
         text = f"partial at {self.steps:,}{of} steps" if self.state == "partial" else self.state
+        if self.state == "diverged":
+            return self.error or "diverged"
         if self.state != "done" and self.meta_status in ("failed", "interrupted"):
             text += f" ({self.meta_status})"  # a run that failed before its first checkpoint: missing (failed)
         return text
@@ -250,6 +300,8 @@ def run_state(folder: Path) -> RunState:
     # a fresh clone must still see the other finished runs as results, never retrain over them.
     if status == "complete" and curve:
         return RunState("done", steps=steps, **common)
+    if status == "diverged":  # PPO's numbers blew up: the run's outcome, with its curve up to there
+        return RunState("diverged", steps=steps, **common)
     if steps > 0 or POLICY_FILE in parsed:
         return RunState("partial", steps=steps, **common)
     return RunState("missing", **common)
@@ -302,7 +354,7 @@ def holds_result(folder: Path) -> bool:
     keep; or a policy whose meta.json no longer says) is a result that only --force may replace, so
     roll_back never touches it."""
     try:
-        return _read_object(folder / META_FILE).get("status") == "complete"
+        return _read_object(folder / META_FILE).get("status") in ("complete", "diverged")
     except (OSError, ValueError):
         return (folder / POLICY_FILE).exists()
 

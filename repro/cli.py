@@ -13,7 +13,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from types import ModuleType
 
-from repro.cache import RunState, lock_holder, remove_run, run_dir, run_folders, run_key, run_state
+from repro.cache import RunState, lock_holder, remove_run, run_dir, run_folders, run_state, stale_reason
 from repro.errors import ReproError
 from repro.launch import BACKENDS, launch, live_progress
 from repro.spec import RunConfig, Spec, expand, figure_names, load_spec, spec_path
@@ -103,17 +103,26 @@ def _failure(state: RunState, indent: str) -> str:
     return f"\n{indent}last attempt failed: {state.error}" if state.meta_status == "failed" and state.error else ""
 
 
-def _is_stale(folder: Path, state: RunState) -> bool:
-    """A run of other code, data or library versions than this checkout's (its key is not the folder's)."""
-    return state.config is not None and not folder.name.endswith(run_key(state.config)[:12])
+def _stale(folder: Path, state: RunState) -> str | None:
+    """Why the run is not this checkout's (other behaviour version, libraries, data, settings), or None."""
+    return stale_reason(folder, state.config) if state.config is not None else None
 
 
 def _labels(folder: Path, state: RunState) -> str:
     """[smoke] for CI-sized runs, [stale] for runs of other code, libraries or settings."""
     labels = ["smoke"] if state.smoke else []
-    if _is_stale(folder, state):
-        labels.append("stale: other code or library versions")
+    reason = _stale(folder, state)
+    if reason:
+        labels.append(f"stale: {reason}")
     return "".join(f"  [{label}]" for label in labels)
+
+
+def _cmd_rekey(args: argparse.Namespace) -> int:
+    moved = _lazy("repro.rekey").rekey(dry_run=args.dry_run)
+    for source, target in moved:
+        print(f"{'would move' if args.dry_run else 'moved'}  {source.parent.name}/{source.name} -> {target.name}")
+    print(f"{len(moved)} run(s) {'to re-key' if args.dry_run else 're-keyed'}; nothing retrained")
+    return 0
 
 
 def _cmd_status(args: argparse.Namespace) -> int:
@@ -173,7 +182,7 @@ def _cmd_clean(args: argparse.Namespace) -> int:
     for folder in run_folders(figure):
         state = run_state(folder)
         if ((args.smoke and not state.smoke) or (args.partial and state.state == "done")
-                or (args.stale and not _is_stale(folder, state))):
+                or (args.stale and not _stale(folder, state))):
             continue
         try:
             remove_run(folder)
@@ -307,6 +316,10 @@ def _parser() -> argparse.ArgumentParser:
     p = commands.add_parser("status", help="every run folder under results/: state, smoke, stale, corrupt files")
     p.set_defaults(handler=_cmd_status)
 
+    p = commands.add_parser("rekey", help="move runs keyed before behaviour versions (at the code they match) "
+                            "to their behaviour-version keys, without retraining")
+    p.add_argument("--dry-run", action="store_true", help="only say what would move")
+    p.set_defaults(handler=_cmd_rekey)
     p = commands.add_parser("clean", help="delete a figure's run folders (runs in progress are kept)")
     p.add_argument("figure", metavar="FIG", help="figure name or path of a spec file")
     p.add_argument("--partial", action="store_true", help="only runs that are not done")

@@ -26,11 +26,11 @@ from typing import Any, Protocol, TextIO
 
 from repro import paths
 from repro.cache import (
-    CKPT_DIR, CONFIG_FILE, CURVE_FILE, LOCK_FILE, META_FILE, POLICY_FILE, PROGRESS_FILE, RunBusy, atomic_write_json,
-    copy_run, find_twin, holds_result, key_ingredients, library_versions, lock_holder, read_json, roll_back, run_dir,
+    CKPT_DIR, CONFIG_FILE, CURVE_FILE, FINISHED, LOCK_FILE, META_FILE, POLICY_FILE, PROGRESS_FILE, RunBusy, atomic_write_json,
+    config_record, copy_run, find_twin, holds_result, library_versions, lock_holder, read_json, roll_back, run_dir,
     run_key, run_lock, run_state,
 )
-from repro.errors import ReproError
+from repro.errors import ReproError, TrainingDiverged
 from repro.spec import RunConfig
 
 REFRESH_S = 1.0
@@ -159,7 +159,7 @@ def settle(run: Path, force: bool) -> tuple[dict[str, str] | None, list[str], in
     if force:
         _clear(run)
         return None, rolled_back, 0
-    if state.state == "done":
+    if state.state in FINISHED:
         return {"status": "cache hit", "message": "finished elsewhere meanwhile"}, rolled_back, 0
     if state.state == "corrupt":
         return {"status": "failed", "message": f"{state.describe()}; rerun with --force"}, rolled_back, 0
@@ -180,7 +180,7 @@ def _attempt(config: RunConfig, run: Path, meta_base: dict, outcome: dict, resum
     """Train with meta.json saying running, then complete / failed / interrupted; what roll_back
     undid before this attempt is recorded in meta.json and leads every message."""
     rolled_back = [*meta_base.get("rolled_back", []), *rolled_back]  # a Ray driver's (in the real folder), then ours
-    atomic_write_json(run / CONFIG_FILE, {"key": run_key(config), **key_ingredients(config), "config": config.to_dict()})
+    atomic_write_json(run / CONFIG_FILE, config_record(config))
     previous = _previous_attempts(run)
     meta = {**meta_base, "status": "running", "pid": os.getpid(), "start": _now(), "resumed_from_steps": resumed_from,
             "rolled_back": rolled_back, "previous_attempts": previous}
@@ -202,6 +202,11 @@ def _attempt(config: RunConfig, run: Path, meta_base: dict, outcome: dict, resum
         _worker["in_run"] = False
         atomic_write_json(run / META_FILE, {**meta, "status": "interrupted", "end": _now()})
         return {**outcome, "status": "interrupted", "message": f"{said}stopped at {run_state(run).steps:,} steps"}
+    except TrainingDiverged as exc:  # an outcome, kept like a finished run (only --force retrains it)
+        _worker["in_run"] = False
+        atomic_write_json(run / META_FILE, {**meta, "status": "diverged", "end": _now(), "error": str(exc),
+                                            "diverged": {"steps": exc.steps, "cause": exc.cause}})
+        return {**outcome, "status": "diverged", "message": f"{said}{exc}"}
     except Exception as exc:  # a failed run is reported and recorded, and must not stop the others
         _worker["in_run"] = False
         first_line = next(iter(str(exc).strip().splitlines()), "")  # torch errors go on with whole tensors
@@ -302,8 +307,9 @@ def launch(
         holder = lock_holder(run.folder)
         if holder is not None:
             display.finish(run, "busy", f"running elsewhere (pid {holder})")
-        elif state.state == "done" and not force:
-            display.finish(run, "cache hit", f"{state.steps:,} steps in {run.folder}")
+        elif state.state in FINISHED and not force:
+            display.finish(run, "cache hit", f"{state.describe()}, {state.steps:,} steps in {run.folder}"
+                           if state.state == "diverged" else f"{state.steps:,} steps in {run.folder}")
         elif state.state == "corrupt" and not force and holds_result(run.folder):  # others: roll_back first
             display.finish(run, "failed", f"{state.describe()}; rerun with --force to retrain it")
         elif state.state == "missing" and not force and _take_twin(run, display):

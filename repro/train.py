@@ -35,13 +35,9 @@ from repro.cache import (
     read_curve,
 )
 from repro.env import InstructionEnv
-from repro.errors import ReproError
+from repro.errors import ReproError, TrainingDiverged
 
 ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "silu": torch.nn.SiLU, "elu": torch.nn.ELU}
-
-
-class TrainingDiverged(ReproError):
-    """Non-finite network weights or losses: the run stops and says so in its metadata."""
 
 
 def clipped_surrogate_loss(advantages: torch.Tensor, ratio: torch.Tensor, clip_range: float) -> torch.Tensor:
@@ -368,10 +364,10 @@ def _check_finite(model: PPO) -> None:
     for name in ("train/loss", "train/value_loss", "train/policy_gradient_loss", "train/std"):
         value = logged.get(name)
         if value is not None and not (math.isfinite(value) and (value > 0.0 or name != "train/std")):
-            raise TrainingDiverged(f"training diverged: {name.removeprefix('train/')} = {value} after the update")
+            raise TrainingDiverged(f"{name.removeprefix('train/')} = {value} after the update", model.num_timesteps)
     for name, tensor in model.policy.state_dict().items():
         if not torch.isfinite(tensor).all():
-            raise TrainingDiverged(f"training diverged: non-finite values in network parameter '{name}'")
+            raise TrainingDiverged(f"non-finite values in network parameter '{name}'", model.num_timesteps)
 
 
 def save_checkpoint(run_dir: Path, model: PPO, rows: list[dict[str, Any]]) -> None:

@@ -17,8 +17,7 @@ from hypothesis import strategies as st
 
 from repro import cache, paths
 from repro.cache import (
-    FINGERPRINT_MODULES, RunBusy, atomic_write_bytes, atomic_write_json, code_fingerprint, data_fingerprint,
-    find_twin, lock_holder, remove_run, run_dir, run_key, run_lock, run_state,
+    RunBusy, atomic_write_bytes, atomic_write_json, find_twin, lock_holder, remove_run, run_dir, run_key, run_lock, run_state,
 )
 from repro.paths import ROOT
 from repro.spec import expand, load_spec
@@ -57,42 +56,159 @@ def test_any_ppo_change_changes_the_key(key: str, bump: int) -> None:
     assert run_key(dataclasses.replace(CONFIG, ppo={**CONFIG.ppo, key: changed})) != run_key(CONFIG)
 
 
-def test_code_and_library_versions_enter_the_key(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_behaviour_and_library_versions_enter_the_key(monkeypatch: pytest.MonkeyPatch) -> None:
     before = run_key(CONFIG)
-    monkeypatch.setattr(cache, "code_fingerprint", lambda: "0" * 64)
-    with_other_code = run_key(CONFIG)
+    monkeypatch.setattr(cache, "BEHAVIOUR", cache.BEHAVIOUR + 1)
+    with_other_behaviour = run_key(CONFIG)
     versions = {**cache.library_versions(), "torch": "9.9"}
     monkeypatch.setattr(cache, "library_versions", lambda: versions)
-    assert len({before, with_other_code, run_key(CONFIG)}) == 3
+    assert len({before, with_other_behaviour, run_key(CONFIG)}) == 3
 
 
-def test_key_tracks_the_runs_own_data_files_only(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    run = expand(load_spec("fig7"), smoke=True)[0]
-    gaits = tmp_path / "gaits"
-    shutil.copytree(paths.GAITS_DIR, gaits)
-    monkeypatch.setattr(paths, "GAITS_DIR", gaits)
-    base = run_key(run)
-    (gaits / "new_gait.toml").write_text((gaits / "a1_trot.toml").read_text())
-    assert run_key(run) == base, "adding a gait must not retrain other gaits' runs"
-    own = gaits / f"{run.gait}.toml"
-    own.write_text(own.read_text() + "\n# edited\n")
-    assert run_key(run) != base, "editing the run's own gait file must change its key"
-    a1_run = expand(load_spec("fig6"), smoke=True)[0]
-    assert data_fingerprint(a1_run) != data_fingerprint(run)
+def _data_copy(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """The package's data files in a scratch folder that the keys then read."""
+    data = tmp_path / "data"
+    shutil.copytree(paths.DATA_DIR, data)
+    for name, folder in (("DATA_DIR", data), ("GAITS_DIR", data / "gaits"), ("ROBOTS_DIR", data / "robots")):
+        monkeypatch.setattr(paths, name, folder)
+    return data
 
 
-def test_code_fingerprint_tracks_training_code_only(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    package = tmp_path / "repro"
-    shutil.copytree(paths.PACKAGE_DIR, package, ignore=shutil.ignore_patterns("__pycache__", "data"))
-    monkeypatch.setattr(paths, "PACKAGE_DIR", package)
-    base = code_fingerprint.__wrapped__()
-    (package / "plots.py").write_text("# not training code\n")
-    assert code_fingerprint.__wrapped__() == base
-    for module in FINGERPRINT_MODULES:
-        original = (package / f"{module}.py").read_text()
-        (package / f"{module}.py").write_text(original + "\n")
-        assert code_fingerprint.__wrapped__() != base, module
-        (package / f"{module}.py").write_text(original)
+def test_the_key_reads_the_parsed_data_of_the_run_alone(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    data = _data_copy(tmp_path, monkeypatch)
+    base = run_key(CONFIG)
+    gait = data / "gaits" / f"{CONFIG.gait}.toml"
+    text = gait.read_text()
+    assert "period_s = 0.8\nreward = \"stepping\"\n" in text
+    gait.write_text("# a comment\n" + text.replace("period_s = 0.8\nreward = \"stepping\"\n",
+                                                   "reward = \"stepping\"   # moved\nperiod_s = 0.80\n"))
+    assert run_key(CONFIG) == base, "a comment and reordered keys are the same gait"
+    (data / "gaits" / "new_gait.toml").write_text((data / "gaits" / "a1_trot.toml").read_text())
+    rewards = data / "rewards.toml"
+    rewards.write_text(rewards.read_text() + "\n[my_new_mix]\nalive = 1.0\n")
+    (data / "robots" / "a1.toml").write_text((data / "robots" / "a1.toml").read_text() + "\n# edited\n")
+    assert run_key(CONFIG) == base, "another gait, a new reward mix or another robot's file changes no key"
+    rewards.write_text(rewards.read_text().replace("[stepping]", "[stepping]\nsync = 1.0", 1))
+    assert CONFIG.reward == "stepping" and run_key(CONFIG) != base, "the run's own mix decides its key"
+
+
+def test_an_edit_of_a_gaits_value_or_its_robots_table_changes_the_key(tmp_path: Path,
+                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    data = _data_copy(tmp_path, monkeypatch)
+    base = run_key(CONFIG)
+    robot = data / "robots" / f"{CONFIG.robot}.toml"
+    robot.write_text(robot.read_text().replace("torque_limit_nm = 200.0", "torque_limit_nm = 199.0"))
+    assert run_key(CONFIG) != base
+    assert cache.data_content(expand(load_spec("fig6"), smoke=True)[0]) != cache.data_content(CONFIG)
+
+
+def test_an_option_at_its_baseline_leaves_the_key_any_other_value_enters_it(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A new option declares the value that reproduces the behaviour from before it existed."""
+    before = run_key(CONFIG)
+    monkeypatch.setitem(cache.BASELINES, "ppo.dummy_option", 0.0)
+    assert run_key(dataclasses.replace(CONFIG, ppo={**CONFIG.ppo, "dummy_option": 0.0})) == before
+    assert run_key(dataclasses.replace(CONFIG, ppo={**CONFIG.ppo, "dummy_option": 0})) == before
+    assert run_key(dataclasses.replace(CONFIG, ppo={**CONFIG.ppo, "dummy_option": 0.5})) != before
+    monkeypatch.setitem(cache.BASELINES, "ppo.gamma", 0.99)  # an option whose default moved off its baseline
+    assert run_key(dataclasses.replace(CONFIG, ppo={**CONFIG.ppo, "gamma": 0.999})) != before
+
+
+KEYS_OF_EVERY_SPEC = """
+import json, sys
+from repro.cache import run_key
+from repro.spec import expand, figure_names, load_spec
+keys = {}
+for figure in figure_names():
+    spec = load_spec(figure)
+    if spec.kind == "curves":
+        for smoke in (False, True):
+            keys.update({f"{figure}/{c.name}": run_key(c) for c in expand(spec, smoke=smoke)})
+print(json.dumps(keys))
+"""
+
+
+def test_a_comment_and_a_private_rename_in_the_code_leave_every_key(tmp_path: Path) -> None:
+    """The code enters a key only through the behaviour version: editing env.py's comments or
+    renaming a private function of the training code keeps every run of every spec cached."""
+    def keys(root: Path) -> dict[str, str]:
+        out = subprocess.run([sys.executable, "-c", KEYS_OF_EVERY_SPEC], cwd=root, capture_output=True, text=True,
+                             env={**os.environ, "PYTHONPATH": str(root)}, check=True)
+        return json.loads(out.stdout)
+
+    copy = tmp_path / "checkout"
+    for part in ("repro", "urdf", "experiments"):
+        shutil.copytree(ROOT / part, copy / part, ignore=shutil.ignore_patterns("__pycache__"))
+    env_py = copy / "repro" / "env.py"
+    env_py.write_text(env_py.read_text().replace('"""The instruction-learning', '# edited\n"""The instruction-learning'))
+    train_py = copy / "repro" / "train.py"
+    assert "_check_finite" in train_py.read_text()
+    train_py.write_text(train_py.read_text().replace("_check_finite", "_assert_all_finite"))
+    original = keys(ROOT)
+    assert len(original) > 80 and keys(copy) == original
+
+
+def test_every_committed_run_of_the_current_behaviour_is_a_cache_hit_on_a_fresh_clone(
+        repro, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The committed results under results/ that record this behaviour version are found by their
+    specs: `repro list` on them (not a copy) shows Figs. 5-7 done, and no folder claims a key it lacks."""
+    committed = ROOT / "results"
+    monkeypatch.setenv("REPRO_RESULTS", str(committed))
+    for folder in cache.run_folders():
+        record = json.loads((folder / "config.json").read_text())
+        if record.get("behaviour") == cache.BEHAVIOUR and record.get("versions") == cache.library_versions():
+            config = cache.RunConfig.from_dict(record["config"])
+            assert folder.name.endswith(run_key(config)[:12]) and record["key"] == run_key(config), folder
+    listed = repro("list", "fig5", "fig6", "fig7", results=committed).stdout
+    assert [line.split(":")[1].strip() for line in listed.splitlines() if " runs: " in line] == \
+        ["12 done", "12 done", "18 done"], listed
+
+
+def test_rekey_moves_a_run_of_the_legacy_code_and_nothing_else(tmp_path: Path, repro) -> None:
+    """`repro rekey`: a run keyed by source code at the legacy commit takes its behaviour-version key,
+    its curve and metadata byte for byte; a run of other code stays where it is, stale."""
+    from repro import rekey
+
+    results = tmp_path / "results"
+    legacy, other = [], []
+    for code, kept in ((rekey.LEGACY_CODE, legacy), ("f" * 64, other)):
+        config = dataclasses.replace(CONFIG, seed=len(legacy) + len(other))
+        settings = {k: v for k, v in config.to_dict().items() if k not in cache.LABELS}
+        data = rekey._legacy_data_digest(config, lambda name: (ROOT / name).read_bytes())
+        ingredients = {"config": settings, "code": code, "data": data, "versions": cache.library_versions()}
+        key = cache.hashlib.sha256(cache.canonical_json(ingredients).encode()).hexdigest()
+        folder = results / config.figure / f"{config.name}-{key[:12]}"
+        folder.mkdir(parents=True)
+        (folder / "config.json").write_text(json.dumps({"key": key, **ingredients, "config": config.to_dict()}))
+        (folder / "curve.csv").write_text(CURVE_HEADER + "1024,1.5,0.1,12.0,3,0,1.0,1000.0\n")
+        (folder / "meta.json").write_text('{"status": "complete"}\n')
+        kept.append((folder, config))
+    result = repro("rekey", results=results)
+    assert result.returncode == 0 and "1 run(s) re-keyed" in result.stdout, result.stdout
+    (old, config), = legacy
+    new = results / config.figure / f"{config.name}-{run_key(config)[:12]}"
+    assert not old.exists() and (new / "curve.csv").read_text().endswith("1024,1.5,0.1,12.0,3,0,1.0,1000.0\n")
+    assert (new / "meta.json").read_text() == '{"status": "complete"}\n'
+    assert json.loads((new / "config.json").read_text())["rekeyed_from"]["code"] == rekey.LEGACY_CODE
+    assert other[0][0].exists()
+    status = repro("status", results=results).stdout
+    assert "done  [smoke]\n" in status and "[smoke]  [stale: keyed by source code, before behaviour versions]" in status
+    assert "0 run(s) re-keyed" in repro("rekey", results=results).stdout
+
+
+def test_a_bumped_behaviour_version_shows_every_run_stale_with_that_reason(tmp_path: Path,
+                                                                           monkeypatch: pytest.MonkeyPatch,
+                                                                           capsys: pytest.CaptureFixture) -> None:
+    from repro import cli
+
+    folder = run_dir(CONFIG)
+    folder.mkdir(parents=True)
+    (folder / "config.json").write_text(json.dumps(cache.config_record(CONFIG)))
+    (folder / "curve.csv").write_text(CURVE_HEADER + "1024,1.5,0.1,12.0,3,0,1.0,1000.0\n")
+    (folder / "meta.json").write_text('{"status": "complete"}\n')
+    assert cli.main(["status"]) == 0 and "stale" not in capsys.readouterr().out
+    monkeypatch.setattr(cache, "BEHAVIOUR", cache.BEHAVIOUR + 1)
+    assert cli.main(["status"]) == 0
+    assert f"[stale: behaviour version {cache.BEHAVIOUR - 1}, the code is at {cache.BEHAVIOUR}]" in capsys.readouterr().out
 
 
 # --- atomic writes -------------------------------------------------------------------------------

@@ -292,7 +292,7 @@ def test_one_launch_trains_a_run_two_figures_share_once(tmp_path: Path, repro) -
     config = json.loads((old / "config.json").read_text())
     config["config"]["ppo"]["gamma"] = 0.9  # as if trained with settings (or code) of another checkout
     (old / "config.json").write_text(json.dumps(config))
-    assert "[stale: other code or library versions]" in repro("status").stdout
+    assert "[stale: other settings]" in repro("status").stdout
     cleaned = repro("clean", str(first), "--stale")
     assert cleaned.stdout.endswith(f"removed {old}\nfirst: removed 1 run folder(s)\n") and not old.exists()
 

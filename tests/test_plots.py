@@ -188,14 +188,14 @@ def test_replotting_the_same_cache_writes_the_same_bytes() -> None:
 
 def test_a_figure_whose_runs_all_went_stale_is_kept_not_blanked(monkeypatch: pytest.MonkeyPatch,
                                                                capsys: pytest.CaptureFixture) -> None:
-    """A code change makes every cached run stale (other keys) until retrained: replotting then
+    """A behaviour version bump makes every cached run stale (other keys) until retrained: replotting then
     has nothing to draw and keeps the figure drawn before, byte for byte, and says so."""
     from repro import cache
 
     spec = load_spec("fig5")
     write_figure("fig5", lambda c: [10.0, 20.0], smoke=True)
     drawn = {p: p.read_bytes() for p in plots.plot_figure(spec, smoke=True)}
-    monkeypatch.setattr(cache, "code_fingerprint", lambda: "code of a later commit")
+    monkeypatch.setattr(cache, "BEHAVIOUR", cache.BEHAVIOUR + 1)  # numbers changed on purpose
     capsys.readouterr()
     assert plots.plot_figure(spec, smoke=True) == []
     assert {p: p.read_bytes() for p in drawn} == drawn

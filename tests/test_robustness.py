@@ -732,10 +732,11 @@ def test_a_simulator_blow_up_ends_the_episode_with_a_reason(blow_up, failure: st
         env.close()
 
 
-def test_a_diverged_training_is_recorded_failed_and_shown_by_status_and_list(
+def test_a_diverged_training_is_recorded_as_diverged_with_its_step_and_cause(
     tmp_path: Path, worker_here: dict, monkeypatch: pytest.MonkeyPatch, repro,
 ) -> None:
-    """Non-finite weights after an update: train raises TrainingDiverged; the launcher records it."""
+    """Non-finite weights after an update: the run ends as diverged (not a bug), kept like a
+    finished run: status and list say where and why, and the next launch does not retrain it."""
     from repro.train import InstructionPPO
 
     spec, (folder,) = _spec(tmp_path, "diverges", 2 * BUFFER)
@@ -748,24 +749,28 @@ def test_a_diverged_training_is_recorded_failed_and_shown_by_status_and_list(
 
     monkeypatch.setattr(InstructionPPO, "train", diverging_update)
     outcome = launch.train_one(config.to_dict(), str(folder), {}, False)
-    message = "training diverged: non-finite values in network parameter 'log_std'"
-    assert (outcome["status"], outcome["message"]) == ("failed", message)
+    message = f"training diverged at {BUFFER:,} steps: non-finite values in network parameter 'log_std'"
+    assert (outcome["status"], outcome["message"]) == ("diverged", message)
     meta = read_json(folder / META_FILE)
-    assert meta["status"] == "failed" and meta["error"] == message and "TrainingDiverged" in meta["traceback"]
-    assert f"{folder.name}  missing (failed)  [smoke]\n    last attempt failed: {message}" in repro("status").stdout
-    assert f"missing (failed)  [smoke]\n         last attempt failed: {message}" in repro("list", str(spec)).stdout
+    assert meta["status"] == "diverged" and meta["error"] == message and "traceback" not in meta
+    assert meta["diverged"] == {"steps": BUFFER, "cause": "non-finite values in network parameter 'log_std'"}
+    assert f"{folder.name}  {message}  [smoke]\n" in repro("status").stdout
+    again = repro("run", str(spec), "--smoke")
+    assert again.returncode == 0 and f"cache hit   diverges/{config.name}: {message}" in again.stdout, again.stdout
 
 
-def test_an_absurd_learning_rate_fails_the_run_with_a_one_line_error(tmp_path: Path, repro) -> None:
+def test_an_absurd_learning_rate_ends_the_run_as_diverged_in_one_line(tmp_path: Path, repro) -> None:
     """The real thing: lr 1e3 (the largest allowed) blows the losses to NaN in the first update; train.py stops the
-    run with TrainingDiverged naming the loss, recorded in meta.json."""
+    run with TrainingDiverged naming the loss and the step, recorded in meta.json."""
     spec, _ = _spec(tmp_path, "lr", 2 * BUFFER)
     spec.write_text(spec.read_text().replace("batch_size = 256", "batch_size = 256\nlearning_rate = 1e3"))
     (folder,) = (run_dir(c) for c in expand(load_spec(str(spec)), smoke=True))
     result = repro("run", str(spec), "--smoke", "--jobs", "1")
-    assert result.returncode == 1 and "Traceback" not in result.stdout + result.stderr
-    (line,) = [line for line in result.stdout.splitlines() if line.startswith("FAILED")]
-    assert line.endswith("training diverged: loss = nan after the update"), line
+    assert result.returncode == 0 and "Traceback" not in result.stdout + result.stderr
+    (line,) = [line for line in result.stdout.splitlines() if line.startswith("diverged")]
+    assert line.endswith(f"training diverged at {BUFFER:,} steps: loss = nan after the update"), line
     meta = read_json(folder / META_FILE)
-    assert meta["status"] == "failed" and meta["error"] in line and "TrainingDiverged" in meta["traceback"]
-    assert f"last attempt failed: {meta['error']}" in repro("status").stdout
+    assert meta["status"] == "diverged" and meta["error"] in line and meta["diverged"]["steps"] == BUFFER
+    assert meta["error"] in repro("status").stdout
+
+

@@ -1,0 +1,122 @@
+"""Re-key runs made before behaviour versions: the one-time migration to behaviour version 1.
+
+Until behaviour versions, a run key hashed the source bytes of seven training modules and the raw
+bytes of the run's data files. A run folder keyed that way at the code of LEGACY_COMMIT computes
+exactly what behaviour version 1 computes (tests/test_golden.py's digests were made at that commit
+and hold at version 1), so it is moved, not retrained: its folder takes the new key's name and its
+config.json the new key's record, with the old key beside it. Its curve, metadata and policy are
+not touched. A folder of any other code, data or library versions stays stale.
+"""
+
+import hashlib
+import subprocess
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from repro import paths
+from repro.behaviour import BEHAVIOUR
+from repro.cache import (
+    CONFIG_FILE, LABELS, PROSE_KEYS, atomic_write_json, canonical_json, config_record, data_content, library_versions, read_json,
+    run_dir, run_folders, run_lock,
+)
+from repro.spec import RunConfig
+
+LEGACY_COMMIT = "48e1fff1c80fe8da55e8ab786c1a1343821ceae8"
+LEGACY_CODE = "e7fb04dc67bbba213122c6d2adf1fd2833e15c0a26211ab55e189f7601ca454a"  # its seven modules' digest
+RANGES_FIGURE = "fig12"  # Fig. 12's range folders are named after their source run
+
+
+def _legacy_file(relative: str) -> bytes | None:
+    """A data file as it was at LEGACY_COMMIT (None outside a git checkout that has the commit)."""
+    try:
+        return subprocess.run(["git", "show", f"{LEGACY_COMMIT}:{relative}"], cwd=paths.ROOT, capture_output=True,
+                              check=True, timeout=30).stdout
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def _legacy_data_digest(config: RunConfig, read: Any) -> str | None:
+    """The old key's data digest: sha256 over (path, sha256 of bytes) of the run's robot table,
+    gait, rewards.toml and URDF (if in the checkout), sorted by path; `read` gives a file's bytes by its path."""
+    from repro.robots import load_robot
+
+    urdf = load_robot(config.robot).urdf_path
+    files = [f"repro/data/robots/{config.robot}.toml", f"repro/data/gaits/{config.gait}.toml", "repro/data/rewards.toml"]
+    if urdf.is_relative_to(paths.ROOT):  # a URDF of pybullet_data (the A1's) comes with its pinned version
+        files.append(urdf.relative_to(paths.ROOT).as_posix())
+    digest = hashlib.sha256()
+    for name in sorted(files):
+        data = read(name)
+        if data is None:
+            return None
+        digest.update(name.encode() + b"\0")
+        digest.update(hashlib.sha256(data).digest())
+    return digest.hexdigest()
+
+
+def legacy_key_holds(folder: Path, record: dict[str, Any]) -> bool:
+    """Whether `folder` is a run keyed by LEGACY_COMMIT's code, data and this machine's libraries,
+    and its data then parses to what the run reads now."""
+    if "behaviour" in record or record.get("code") != LEGACY_CODE or record.get("versions") != library_versions():
+        return False
+    config = RunConfig.from_dict(record["config"])
+    settings = {k: v for k, v in record["config"].items() if k not in LABELS}
+    old_key = hashlib.sha256(canonical_json({"config": settings, "code": record["code"], "data": record["data"],
+                                             "versions": record["versions"]}).encode()).hexdigest()
+    if old_key != record.get("key") or not folder.name.endswith(old_key[:12]):
+        return False
+    if _legacy_data_digest(config, lambda name: (paths.ROOT / name).read_bytes()) == record["data"]:
+        return True  # the data files are byte for byte those of the old key
+    if _legacy_data_digest(config, _legacy_file) != record["data"]:
+        return False
+    return _data_then(config) == data_content(config)
+
+
+def _data_then(config: RunConfig) -> dict[str, Any]:
+    """data_content of `config` as LEGACY_COMMIT's files give it (the URDF's digest is checked above)."""
+    def table(relative: str) -> dict[str, Any]:
+        return tomllib.loads(_legacy_file(relative).decode())
+
+    robot, gait = table(f"repro/data/robots/{config.robot}.toml"), table(f"repro/data/gaits/{config.gait}.toml")
+    return {"robot": {k: v for k, v in robot.items() if k not in PROSE_KEYS}, "urdf": data_content(config)["urdf"],
+            "gait": {k: v for k, v in gait.items() if k not in PROSE_KEYS},
+            "reward": table("repro/data/rewards.toml").get(config.reward)}
+
+
+def rekey(dry_run: bool = False) -> list[tuple[Path, Path]]:
+    """Move every legacy run of LEGACY_COMMIT's code to its behaviour-version key; (from, to) per run."""
+    moved = []
+    for folder in run_folders():
+        try:
+            record = read_json(folder / CONFIG_FILE)
+        except (OSError, ValueError):
+            continue
+        if not isinstance(record, dict) or not legacy_key_holds(folder, record):
+            continue
+        config = RunConfig.from_dict(record["config"])
+        target = run_dir(config)
+        if target.exists():
+            continue  # already there (a twin re-keyed or retrained): leave this one stale
+        moved.append((folder, target))
+        if dry_run:
+            continue
+        with run_lock(folder):
+            new_record = {**config_record(config), "rekeyed_from": {
+                "key": record["key"], "code": record["code"], "data": record["data"], "commit": LEGACY_COMMIT,
+                "behaviour": BEHAVIOUR}}
+            atomic_write_json(folder / CONFIG_FILE, new_record)
+            folder.rename(target)
+        _move_ranges(folder.name, target.name)
+    return moved
+
+
+def _move_ranges(old_name: str, new_name: str) -> None:
+    """Fig. 12's ranges of a re-keyed source run follow it: folder name and recorded source."""
+    ranges = paths.results_dir() / RANGES_FIGURE / old_name
+    if not (ranges / CONFIG_FILE).exists() or ranges.parent.joinpath(new_name).exists():
+        return
+    record = read_json(ranges / CONFIG_FILE)
+    if record.get("source_run") == old_name:
+        atomic_write_json(ranges / CONFIG_FILE, {**record, "source_run": new_name})
+        ranges.rename(ranges.parent / new_name)
