@@ -48,7 +48,8 @@ def evaluate(policy, config: RunConfig, knob: str, factor: float, steps: int) ->
     from repro.evaluate import run_episode
 
     scale = {"period_scale": factor} if knob == "period" else {"amplitude_scale": factor}
-    env = InstructionEnv(config.gait, method=config.method, k_b=config.k_b, reward=config.reward, max_steps=steps, **scale)
+    env = InstructionEnv(config.gait, method=config.method, k_b=config.k_b, reward=config.reward, max_steps=steps,
+                         action_origin=config.action_origin, **scale)
     try:
         played = run_episode(env, lambda obs: policy.predict(obs, deterministic=True)[0], seed=0)
     finally:

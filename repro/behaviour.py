@@ -15,4 +15,6 @@ BEHAVIOUR = 1
 # Options added after behaviour version 1, each with the value that reproduces the behaviour from
 # before it existed ("ppo.NAME" for a PPO setting, "NAME" for a run setting): a run whose resolved
 # value equals it keeps its key. Any other value, a changed default included, enters the key.
-BASELINES: dict[str, object] = {}
+BASELINES: dict[str, object] = {
+    "action_origin": "range_middle",  # Eq. (8)'s literal mapping of IML's a_fb = 0
+}

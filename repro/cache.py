@@ -32,7 +32,7 @@ from repro.errors import ReproError
 from repro.spec import RunConfig
 from repro.tomlfile import read_toml
 
-LABELS = ("figure", "name", "variant")  # RunConfig fields that name a run without changing how it trains
+LABELS = ("figure", "name", "variant", "profile")  # RunConfig fields that name a run, not how it trains
 
 PROSE_KEYS = ("description", "design", "hung_lift_cm")  # robot and gait keys that change no number: text, and
 # the foot lift a test expects of a gait

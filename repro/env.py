@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 import pybullet as p
 
-from repro.action import ActionPath, feedback_gain, get_method
+from repro.action import ACTION_ORIGINS, ActionPath, feedback_gain, get_method
 from repro.errors import ReproError
 from repro.feedforward import angle_to_action, load_gait
 from repro.rewards import RewardInputs, load_mix
@@ -27,6 +27,11 @@ MAX_EPISODE_STEPS = 1000
 # Beyond these the simulation has blown up; no gait of either robot comes near them.
 MAX_JOINT_SPEED_RAD_S = 100.0
 MAX_BASE_SPEED_M_S = 20.0
+HEADING_FOLLOW = 0.01  # per control step: the yaw_heading term's heading follows yaw with a 1 s time constant
+
+
+def _wrap_deg(angle: float) -> float:
+    return (angle + 180.0) % 360.0 - 180.0
 
 
 def heading_frame(vector_world: np.ndarray, yaw: float) -> np.ndarray:
@@ -52,6 +57,7 @@ class InstructionEnv(gym.Env):
         fixed_base: bool = False,
         max_steps: int = MAX_EPISODE_STEPS,
         robot: str | None = None,
+        action_origin: str = "range_middle",
     ) -> None:
         self.gait = load_gait(gait)
         if robot is not None and robot != self.gait.robot:
@@ -68,15 +74,26 @@ class InstructionEnv(gym.Env):
         k_b_joint = feedback_gain(self.method, k_b, n)
         if self.method.uses_feedforward:
             k_b_joint = k_b_joint * self.gait.feedback_weights
-        self.actions = ActionPath(self.method, k_b_joint, self.robot.lower_rad, self.robot.upper_rad)
         # theta_ref of every step of an episode, computed once: each step needs it twice (its own
         # feedforward, the next observation's), ~10 % of a training step when evaluated each time
         self._reference_table = self.gait.reference(np.arange(max_steps + 1) * CONTROL_DT_S, period_scale, amplitude_scale)
+        self.actions = ActionPath(self.method, k_b_joint, self.robot.lower_rad, self.robot.upper_rad,
+                                  self._action_origin(action_origin))
+        self._heading_deg = 0.0
         self.sim = Simulation(self.robot, fixed_base=fixed_base, start_pose_rad=self._reference(0))
         obs_size = 10 + 2 * n + (n if self.method.reference_in_observation else 0)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_size,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)
         self.steps = 0
+
+    def _action_origin(self, action_origin: str) -> np.ndarray | None:
+        if action_origin not in ACTION_ORIGINS:
+            raise ReproError(f"action_origin {action_origin!r}; allowed: {', '.join(ACTION_ORIGINS)}")
+        if action_origin == "range_middle":
+            return None
+        if self.method.uses_feedforward:
+            raise ReproError(f"action_origin 'reset_pose' is for IML and IML-RO (INL's a_fb = 0 is the feedforward)")
+        return angle_to_action(self._reference(0), self.robot.lower_rad, self.robot.upper_rad)
 
     def _reference(self, step: int) -> np.ndarray:
         if step < len(self._reference_table):
@@ -102,6 +119,7 @@ class InstructionEnv(gym.Env):
             "v_body": v_body,
             "v_heading": heading_frame(state.base_lin_vel_world, np.radians(rpy_deg[2])),
             "base_pos": state.base_pos,
+            "omega_world": state.base_ang_vel_world,
             "feet_z": feet_z,
             "feet_contact": feet_contact,
         }
@@ -113,6 +131,7 @@ class InstructionEnv(gym.Env):
         self.sim.reset()
         self.actions.reset()
         self.steps = 0
+        self._heading_deg = 0.0
         return self._observe(self._reference(0))
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -124,6 +143,8 @@ class InstructionEnv(gym.Env):
         obs, info = self._observe(self._reference(self.steps))
         failure = self._failure(obs, info)
         fallen = failure is not None or bool(np.any(np.abs(info["rpy_deg"][:2]) > FALL_DEG))
+        yaw = float(info["rpy_deg"][2])
+        self._heading_deg += HEADING_FOLLOW * _wrap_deg(yaw - self._heading_deg)
         reward, terms = self.reward_mix(
             RewardInputs(
                 theta_deg=np.degrees(info["theta"]),
@@ -132,6 +153,8 @@ class InstructionEnv(gym.Env):
                 v_heading=info["v_heading"],
                 sync_pairs=self.robot.sync_pairs,
                 fallen=fallen,
+                yaw_rate=float(info["omega_world"][2]),
+                yaw_from_heading_deg=_wrap_deg(yaw - self._heading_deg),
             )
         )
         if failure is not None:

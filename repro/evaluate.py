@@ -31,13 +31,15 @@ class Episode:
     mean_forward_speed_m_s: float  # along the gait's heading
     distance_m: float  # base displacement along x from the start
     mean_abs_rpy_deg: tuple[float, float, float]  # |roll|, |pitch|, |yaw| averaged over the steps: the balance term's parts
+    foot_lift_cm: float  # median over the feet of each foot's height range (95th - 5th percentile): steps or stands
+    mean_joint_error_deg: float  # |theta - theta_ref| averaged over joints and steps: tracks the reference or not
 
 
 def run_episode(env: InstructionEnv, act: Callable[[np.ndarray], np.ndarray], seed: int = 0) -> Episode:
     """One episode of `env` from reset(seed) with actions act(observation)."""
     obs, info = env.reset(seed=seed)
     start_x = float(info["base_pos"][0])
-    total, length, terms, speeds, tilts = 0.0, 0, {}, [], []
+    total, length, terms, speeds, tilts, feet, errors = 0.0, 0, {}, [], [], [], []
     while True:
         obs, reward, terminated, truncated, info = env.step(act(obs))
         total += reward
@@ -47,11 +49,15 @@ def run_episode(env: InstructionEnv, act: Callable[[np.ndarray], np.ndarray], se
                 terms[name[2:]] = terms.get(name[2:], 0.0) + float(value)
         speeds.append(info["v_heading"][0])
         tilts.append(np.abs(info["rpy_deg"]))
+        feet.append(info["feet_z"])
+        errors.append(np.degrees(np.abs(info["theta"] - info["theta_ref"])).mean())
         if terminated or truncated:
             break
     roll, pitch, yaw = (float(v) for v in np.mean(tilts, axis=0))
+    heights = np.asarray(feet)
+    lift_cm = 100.0 * float(np.median(np.percentile(heights, 95, axis=0) - np.percentile(heights, 5, axis=0)))
     return Episode(length, bool(terminated), total, terms, float(np.mean(speeds)),
-                   float(info["base_pos"][0]) - start_x, (roll, pitch, yaw))
+                   float(info["base_pos"][0]) - start_x, (roll, pitch, yaw), lift_cm, float(np.mean(errors)))
 
 
 def evaluate(gait: str, policy: Path | None = None, episodes: int = 1, noise: bool = False,
@@ -66,6 +72,7 @@ def evaluate(gait: str, policy: Path | None = None, episodes: int = 1, noise: bo
     settings = run_settings(gait, policy) if policy is not None or not noise else {
         **UNTRAINED, **({"k_b": k_b} if k_b is not None else {})}
     env = InstructionEnv(gait, method=settings["method"], k_b=settings["k_b"], reward=settings["reward"],
+                         action_origin=settings.get("action_origin", "range_middle"),
                          **({"max_steps": max_steps} if max_steps else {}))
     try:
         if policy is not None:

@@ -11,12 +11,12 @@ from typing import Any
 from repro.env import InstructionEnv
 from repro.errors import ReproError
 
-DEFAULT_RUN = {"method": "INL", "k_b": 0.5, "reward": None}  # a policy.zip without a config.json beside it
-FEEDFORWARD_ONLY = {"method": "INL", "k_b": 0.0, "reward": None}
+DEFAULT_RUN = {"method": "INL", "k_b": 0.5, "reward": None, "action_origin": "range_middle"}  # no config.json beside it
+FEEDFORWARD_ONLY = {**DEFAULT_RUN, "k_b": 0.0}
 
 
 def run_settings(gait: str, policy: Path | None) -> dict[str, Any]:
-    """method/k_b/reward: from the policy's config.json when it has one, else the defaults."""
+    """method/k_b/reward/action_origin: from the policy's config.json when it has one, else the defaults."""
     if policy is None:
         return dict(FEEDFORWARD_ONLY)
     if not policy.is_file():

@@ -106,6 +106,7 @@ def render(gait: str, policy: Path | None = None, out: Path | None = None, anima
     n_steps = settle + (ANIMATION_CYCLES * cycle if animation else cycle)
 
     env = InstructionEnv(gait, method=settings["method"], k_b=settings["k_b"], reward=settings["reward"],
+                         action_origin=settings.get("action_origin", "range_middle"),
                          max_steps=n_steps + 1)
     try:
         model = None if policy is None else load_policy(policy, env, settings["method"])

@@ -15,6 +15,7 @@ from repro.errors import ReproError
 from repro.tomlfile import closest, expect_number, read_toml
 
 REWARDS_FILE = paths.DATA_DIR / "rewards.toml"
+ONLY_POSITIVE = "only_positive"  # a mix's setting, not a term
 
 
 @dataclass(frozen=True)
@@ -27,6 +28,8 @@ class RewardInputs:
     v_heading: np.ndarray  # forward, lateral, vertical (m/s)
     sync_pairs: tuple[tuple[int, int], ...]
     fallen: bool
+    yaw_rate: float = 0.0  # world z angular velocity (rad/s)
+    yaw_from_heading_deg: float = 0.0  # yaw minus a heading that follows it slowly (env.HEADING_FOLLOW)
 
 
 def mimic(x: RewardInputs) -> float:
@@ -39,6 +42,27 @@ def alive(x: RewardInputs) -> float:
 
 def balance(x: RewardInputs) -> float:
     return -0.1 * float(np.abs(x.rpy_deg).sum())
+
+
+def balance_pitch_roll(x: RewardInputs) -> float:
+    """The balance term without yaw: nothing terminates yaw, so an absolute yaw penalty charges a
+    drift that grows with episode age (docs/fidelity.md)."""
+    roll, pitch, _ = x.rpy_deg
+    return -0.1 * (abs(float(roll)) + abs(float(pitch)))
+
+
+def yaw_heading(x: RewardInputs) -> float:
+    """Yaw relative to a heading that follows it slowly: punishes turning, not having turned."""
+    return -0.1 * abs(x.yaw_from_heading_deg)
+
+
+def yaw_rate(x: RewardInputs) -> float:
+    return -abs(x.yaw_rate)
+
+
+def fall(x: RewardInputs) -> float:
+    """A termination penalty: -1 on the step that falls (its weight sets the size)."""
+    return -1.0 if x.fallen else 0.0
 
 
 def velocity_step(x: RewardInputs) -> float:
@@ -61,7 +85,8 @@ def sync(x: RewardInputs) -> float:
 
 
 TERMS: dict[str, Callable[[RewardInputs], float]] = {
-    f.__name__: f for f in (mimic, alive, balance, velocity_step, velocity_walk, velocity_jump, sync)
+    f.__name__: f for f in (mimic, alive, balance, velocity_step, velocity_walk, velocity_jump, sync,
+                            balance_pitch_roll, yaw_heading, yaw_rate, fall)
 }
 
 
@@ -71,12 +96,13 @@ class RewardMix:
 
     name: str
     weights: tuple[tuple[str, float], ...]
+    only_positive: bool = False  # the total clipped at 0 (legged_gym's only_positive_rewards)
 
     def __call__(self, x: RewardInputs) -> tuple[float, dict[str, float]]:
         """Total reward and each term's (unweighted) value, keyed 'r_<term>'."""
         terms = {f"r_{name}": TERMS[name](x) for name, _ in self.weights}
         total = sum(weight * terms[f"r_{name}"] for name, weight in self.weights)
-        return total, terms
+        return (max(total, 0.0) if self.only_positive else total), terms
 
 
 @lru_cache(maxsize=1)
@@ -87,11 +113,15 @@ def _mixes() -> dict[str, RewardMix]:
         where = f"{REWARDS_FILE}: [{name}]"
         if not isinstance(table, dict) or not table:
             raise ReproError(f"{where}: a mix must be a non-empty table of term = weight")
+        table = dict(table)
+        only_positive = table.pop(ONLY_POSITIVE, False)
+        if not isinstance(only_positive, bool):
+            raise ReproError(f"{where}: key '{ONLY_POSITIVE}' = {only_positive!r}; allowed: true or false")
         for term, weight in table.items():
             if term not in TERMS:
                 raise ReproError(f"{where}: unknown term '{term}'{closest(term, TERMS)}; terms: {', '.join(TERMS)}")
             expect_number(where, term, weight)
-        mixes[name] = RewardMix(name, tuple((term, float(w)) for term, w in table.items()))
+        mixes[name] = RewardMix(name, tuple((term, float(w)) for term, w in table.items()), only_positive)
     return mixes
 
 

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from repro import paths
+from repro.action import ACTION_ORIGINS
 from repro.errors import ReproError
 from repro.tomlfile import check_keys, closest, expect_number, read_toml
 
@@ -93,6 +94,8 @@ class RunConfig:
     smoke: bool
     checkpoint_every: int
     variant: str = ""
+    action_origin: str = "range_middle"  # IML's a_fb = 0: Eq. (8)'s range middle, or the reset pose
+    profile: str = "literal"  # a label: the profile's settings are in the fields above
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -102,7 +105,7 @@ class RunConfig:
         """Inverse of to_dict; a dict with missing or extra fields raises ValueError (a stale file).
         A missing `variant` is "": folders written before specs had [variants] lack it."""
         names = {f.name for f in fields(cls)}
-        data = {"variant": "", **data}
+        data = {"variant": "", "action_origin": "range_middle", "profile": "literal", **data}
         if set(data) != names:
             raise ValueError(f"run config fields {sorted(data)} differ from {sorted(names)}")
         return cls(**{**data, "k_b": float(data["k_b"]), "ppo": dict(data["ppo"])})
@@ -125,6 +128,8 @@ class Variant:
     name: str
     ppo: dict[str, Any]
     smoke_ppo: dict[str, Any]
+    reward: str | None = None  # a reward mix in place of the spec's (or the gait's)
+    action_origin: str | None = None  # for the spec's IML and IML-RO runs
 
 
 @dataclass(frozen=True)
@@ -243,11 +248,15 @@ def _variants(where: str, value: Any, ppo: dict[str, Any], steps: int, smoke_ste
         if not VARIANT_NAME.fullmatch(name):
             raise ReproError(f"{where}: [{table}] name {name!r}; allowed: 1-32 letters, digits, '.' or '-' "
                              "(it becomes part of run folder names), starting with a letter or digit")
+        overrides = dict(overrides)
+        reward = _reward(f"{where}: [{table}]", overrides.pop("reward")) if "reward" in overrides else None
+        origin = (_one_of(f"{where}: [{table}]", "action_origin", overrides.pop("action_origin"), ACTION_ORIGINS)
+                  if "action_origin" in overrides else None)
         variant_ppo = merge_ppo(where, table, ppo, overrides)
         _check_steps(f"{where}: [{table}]", "steps", steps, variant_ppo)
         smoke_ppo = merge_ppo(where, "smoke.ppo", variant_ppo, smoke_overrides)
         _check_steps(f"{where}: [smoke] with [{table}]", "steps", smoke_steps, smoke_ppo)
-        variants.append(Variant(name, variant_ppo, smoke_ppo))
+        variants.append(Variant(name, variant_ppo, smoke_ppo, reward, origin))
     return tuple(variants)
 
 
@@ -482,14 +491,15 @@ def expand(spec: Spec, smoke: bool = False, seeds: int | None = None) -> list[Ru
             for k_b in (FEEDBACK_ONLY_K_B,) if method in FEEDBACK_ONLY else spec.k_b:
                 for variant in variants:
                     ppo = variant.smoke_ppo if smoke else variant.ppo
+                    origin = variant.action_origin if method in FEEDBACK_ONLY and variant.action_origin else ACTION_ORIGINS[0]
                     checkpoint_every = ppo["buffer_size"] if smoke else FULL_CHECKPOINT_EVERY
                     for seed in range(n_seeds):
                         runs.append(
                             RunConfig(
                                 figure=spec.figure, name=run_name(method, k_b, gait, seed, smoke, variant.name),
-                                robot=spec.robot, gait=gait, method=method, k_b=k_b, reward=reward, steps=steps,
-                                seed=seed, ppo=dict(ppo), smoke=smoke, checkpoint_every=checkpoint_every,
-                                variant=variant.name,
+                                robot=spec.robot, gait=gait, method=method, k_b=k_b, reward=variant.reward or reward,
+                                steps=steps, seed=seed, ppo=dict(ppo), smoke=smoke, checkpoint_every=checkpoint_every,
+                                variant=variant.name, action_origin=origin,
                             )
                         )
     return runs
