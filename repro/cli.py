@@ -16,7 +16,7 @@ from types import ModuleType
 from repro.cache import RunState, lock_holder, remove_run, run_dir, run_folders, run_state, stale_reason
 from repro.errors import ReproError
 from repro.launch import BACKENDS, launch, live_progress
-from repro.spec import RunConfig, Spec, expand, figure_names, load_spec, spec_path
+from repro.spec import RunConfig, Spec, expand, figure_names, load_spec
 
 
 class _Parser(argparse.ArgumentParser):
@@ -53,7 +53,7 @@ def _cmd_list(args: argparse.Namespace) -> int:
     failed = False
     for figure in args.figures or figure_names():
         try:
-            spec = load_spec(figure)
+            spec = load_spec(figure, args.profile)
         except ReproError as exc:
             print(f"repro: error: {exc}", file=sys.stderr)
             failed = True
@@ -138,17 +138,23 @@ def _cmd_status(args: argparse.Namespace) -> int:
     return 0
 
 
-def _specs(figures: list[str]) -> list[Spec]:
-    """The specs of FIG arguments (names, spec paths, or `all` alone), every one loaded and validated."""
+def _add_profile(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--profile", metavar="NAME", help="a profile of deviations from the paper "
+                        "(repro/data/profiles.toml; default: the spec's own, else literal)")
+
+
+def _specs(figures: list[str], profile: str | None = None) -> list[Spec]:
+    """The specs of FIG arguments (names, spec paths, or `all` alone), every one loaded and validated,
+    under `profile` (default: each spec's own, else literal)."""
     if "all" in figures and len(figures) > 1:
         raise ReproError(f"'all' already names every figure; give it alone, not with {', '.join(f for f in figures if f != 'all')}")
-    return [load_spec(figure) for figure in (figure_names() if figures == ["all"] else figures)]
+    return [load_spec(figure, profile) for figure in (figure_names() if figures == ["all"] else figures)]
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
     if args.address is not None and args.backend != "ray":
         raise ReproError(f"--address {args.address} is a Ray cluster's address; it needs --backend ray")
-    specs = _specs(args.figures)  # all validated before anything runs
+    specs = _specs(args.figures, args.profile)  # all validated before anything runs
     configs: list[RunConfig] = []
     for spec in specs:
         if spec.sources:
@@ -177,7 +183,7 @@ def _evaluate_adaptation(spec: Spec, smoke: bool, seeds: int | None, jobs: int) 
 
 
 def _cmd_clean(args: argparse.Namespace) -> int:
-    figure = spec_path(args.figure).stem
+    figure = load_spec(args.figure, args.profile).figure
     removed = 0
     for folder in run_folders(figure):
         state = run_state(folder)
@@ -191,7 +197,7 @@ def _cmd_clean(args: argparse.Namespace) -> int:
             continue
         removed += 1
         print(f"removed {folder}")
-    adaptation = load_spec(args.figure).kind == "adaptation"
+    adaptation = load_spec(args.figure, args.profile).kind == "adaptation"
     if adaptation:  # its outputs are range folders, not runs
         for folder in _lazy("repro.adaptation").range_folders(orphans_only=args.stale):
             if (args.smoke and "_smoke-" not in folder.name) or args.partial:
@@ -205,7 +211,7 @@ def _cmd_clean(args: argparse.Namespace) -> int:
 
 def _cmd_plot(args: argparse.Namespace) -> int:
     plots = _lazy("repro.plots")
-    for spec in _specs(args.figures):
+    for spec in _specs(args.figures, args.profile):
         plots.plot_figure(spec, smoke=args.smoke)  # it reports what it wrote and what it left out
     return 0
 
@@ -217,7 +223,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
             raise ReproError("--smoke goes with FIG (one spec's smoke runs); `repro report` alone judges full and smoke runs")
         report.write_report()
         return 0
-    for spec in _specs(args.figures):
+    for spec in _specs(args.figures, args.profile):
         print(report.figure_summary(spec, smoke=args.smoke) + "\n")
     return 0
 
@@ -255,7 +261,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 def _cmd_replay(args: argparse.Namespace) -> int:
     replay = _lazy("repro.replay")
-    specs = _specs(args.figures)
+    specs = _specs(args.figures, args.profile)
     if args.figures == ["all"]:
         specs = [spec for spec in specs if spec.kind == "curves"]
     for spec in specs:  # all checked before the first replay
@@ -299,6 +305,7 @@ def _parser() -> argparse.ArgumentParser:
 
     p = commands.add_parser("list", help="figures, their runs and each run's state")
     p.add_argument("figures", nargs="*", metavar="FIG", help="figure names or spec files (default: all figures)")
+    _add_profile(p)
     p.set_defaults(handler=_cmd_list)
 
     p = commands.add_parser("run", help="train a figure's runs (cached runs are skipped, partial ones resumed)")
@@ -311,6 +318,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", choices=sorted(BACKENDS), default="local", help="where workers run (default: local)")
     p.add_argument("--address", metavar="ADDR", help="with --backend ray: the cluster's head (auto, HOST:PORT, "
                    "ray://HOST:PORT; default: a local Ray instance), see docs/ray.md")
+    _add_profile(p)
     p.set_defaults(handler=_cmd_run)
 
     p = commands.add_parser("status", help="every run folder under results/: state, smoke, stale, corrupt files")
@@ -326,11 +334,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--smoke", action="store_true", help="only smoke runs")
     p.add_argument("--stale", action="store_true",
                    help="only runs of other code, data or library versions (git history keeps committed ones)")
+    _add_profile(p)
     p.set_defaults(handler=_cmd_clean)
 
     p = commands.add_parser("plot", help="draw a figure from cached runs")
     p.add_argument("figures", nargs="+", metavar="FIG", help="figure name (fig5), path of a spec file, or all")
     p.add_argument("--smoke", action="store_true", help="plot the smoke runs (labelled as such)")
+    _add_profile(p)
     p.set_defaults(handler=_cmd_plot)
 
     p = commands.add_parser(
@@ -341,6 +351,7 @@ def _parser() -> argparse.ArgumentParser:
                     "REPORT.md is left alone.")
     p.add_argument("figures", nargs="*", metavar="FIG", help="figure name (fig5), path of a spec file, or all")
     p.add_argument("--smoke", action="store_true", help="with FIG: the shortened [smoke] runs")
+    _add_profile(p)
     p.set_defaults(handler=_cmd_report)
 
     p = commands.add_parser("bench", help="measure training speed on this machine")
@@ -378,6 +389,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="episodes per policy, reset seeds 0..N-1 (default: %(default)s; the start is deterministic, "
                         "so more only differ with --noise)")
     p.add_argument("--noise", action="store_true", help="actions drawn as training explores, not the mean")
+    _add_profile(p)
     p.set_defaults(handler=_cmd_replay)
 
     p = commands.add_parser("probe", help="a run's first PPO update, step by step: how far each Adam step moves "

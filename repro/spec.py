@@ -8,7 +8,7 @@ and what is allowed.
 import math
 import re
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +18,8 @@ from repro.errors import ReproError
 from repro.tomlfile import check_keys, closest, expect_number, read_toml
 
 PPO_FILE = paths.DATA_DIR / "ppo.toml"
+PROFILES_FILE = paths.DATA_DIR / "profiles.toml"
+LITERAL = "literal"  # the profile that is the paper as written
 KINDS = ("curves", "adaptation", "snapshots")
 METHODS = ("IML", "IML-RO", "INL", "INL-RO")
 FEEDBACK_ONLY = ("IML", "IML-RO")  # a = a_fb: k_b plays no part, so these expand once per seed
@@ -37,7 +39,7 @@ VARIANT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9.-]{0,31}")  # part of run fold
 MAX_SEEDS = 1000  # far beyond any study; a typo of 10**9 seeds must fail here, not hang expanding the grid
 
 _CURVES_REQUIRED = {"title", "kind", "robot", "gaits", "methods", "k_b", "steps", "smoke"}
-_CURVES_OPTIONAL = {"reward", "seeds", "ppo", "variants", "plot"}
+_CURVES_OPTIONAL = {"reward", "seeds", "ppo", "variants", "plot", "profile"}
 _DERIVED_REQUIRED = {"title", "kind", "source"}
 _SMOKE_REQUIRED = {"steps"}
 _SMOKE_OPTIONAL = {"seeds", "ppo"}
@@ -133,6 +135,20 @@ class Variant:
 
 
 @dataclass(frozen=True)
+class Profile:
+    """A named set of deviations from the paper (repro/data/profiles.toml): `literal` is the paper
+    as written; another profile's runs are cached and drawn apart, as figure FIG_PROFILE."""
+
+    name: str
+    description: str
+    action_origin: str  # for IML and IML-RO
+    rewards: dict[str, str]  # Table I mix -> the mix used in its place
+
+    def reward(self, mix: str) -> str:
+        return self.rewards.get(mix, mix)
+
+
+@dataclass(frozen=True)
 class Spec:
     """One figure's experiment. Derived kinds (adaptation, snapshots) train nothing of their own:
     they evaluate the policies of their `sources`, so running them runs the sources' grids."""
@@ -153,6 +169,7 @@ class Spec:
     smoke: Smoke | None = None
     variants: tuple[Variant, ...] = ()
     sources: tuple["Spec", ...] = ()
+    profile: Profile | None = None  # None: literal
 
 
 def figure_names() -> list[str]:
@@ -191,12 +208,61 @@ def _is_file(path: Path) -> bool:
         return False
 
 
-def load_spec(figure: str) -> Spec:
-    """Load and fully validate a spec by figure name or path (its sources too)."""
-    return _load(spec_path(figure), chain=())
+def load_profiles() -> dict[str, Profile]:
+    """repro/data/profiles.toml, validated: each profile's keys, its origin, its mixes."""
+    raw = read_toml(PROFILES_FILE, "profiles file")
+    if LITERAL not in raw:
+        raise ReproError(f"{PROFILES_FILE}: missing the [{LITERAL}] profile (the paper as written)")
+    profiles = {}
+    for name, table in raw.items():
+        where = f"{PROFILES_FILE}: [{name}]"
+        check_keys(where, table, {"description"}, {"action_origin", "rewards"})
+        if not VARIANT_NAME.fullmatch(name):
+            raise ReproError(f"{where}: profile name {name!r}; allowed: 1-32 letters, digits, '.' or '-'")
+        origin = _one_of(where, "action_origin", table.get("action_origin", ACTION_ORIGINS[0]), ACTION_ORIGINS)
+        rewards = table.get("rewards", {})
+        if not isinstance(rewards, dict):
+            raise ReproError(f"{where}: key 'rewards' = {rewards!r}; allowed: a table of Table I mix = mix")
+        for mix, instead in rewards.items():
+            _reward(f"{where}: rewards", mix)
+            _reward(f"{where}: rewards.{mix}", instead)
+        if name == LITERAL and (origin != ACTION_ORIGINS[0] or rewards):
+            raise ReproError(f"{where}: the literal profile is the paper as written; it takes only 'description'")
+        profiles[name] = Profile(name, str(table["description"]), origin, dict(rewards))
+    return profiles
 
 
-def _load(path: Path, chain: tuple[Path, ...]) -> Spec:
+def get_profile(name: str) -> Profile:
+    profiles = load_profiles()
+    if name not in profiles:
+        raise ReproError(f"unknown profile '{name}'{closest(name, profiles)}; profiles ({PROFILES_FILE}): "
+                         f"{', '.join(profiles)}")
+    return profiles[name]
+
+
+def load_spec(figure: str, profile: str | None = None) -> Spec:
+    """Load and fully validate a spec by figure name or path (its sources too), under `profile`
+    (default: the spec's `profile` key, else literal)."""
+    return _load(spec_path(figure), chain=(), profile=profile)
+
+
+def _with_profile(spec: Spec, where: str, raw: dict[str, Any], override: str | None) -> Spec:
+    """The spec under its profile: the literal one unchanged; another as figure FIG_PROFILE."""
+    name = override or raw.get("profile", LITERAL)
+    if not isinstance(name, str):
+        raise ReproError(f"{where}: key 'profile' = {name!r}; allowed: {', '.join(load_profiles())}")
+    if name == LITERAL:
+        return spec
+    profile = get_profile(name)
+    return replace(spec, figure=f"{spec.figure}_{name}", title=f"{spec.title} ({name} profile)", profile=profile)
+
+
+def _load(path: Path, chain: tuple[Path, ...], profile: str | None = None) -> Spec:
+    spec, raw = _load_raw(path, chain, profile)
+    return _with_profile(spec, str(path), raw, profile)
+
+
+def _load_raw(path: Path, chain: tuple[Path, ...], profile: str | None) -> tuple[Spec, dict[str, Any]]:
     raw = read_toml(path, "spec")
     where = str(path)
     if "kind" not in raw:
@@ -210,9 +276,9 @@ def _load(path: Path, chain: tuple[Path, ...]) -> Spec:
             raise ReproError(f"{where}: key 'plot' is not allowed in a spec of kind '{kind}' ([plot] with "
                              f"{', '.join(sorted(_PLOT_KEYS))} draws 'curves' figures); allowed keys: "
                              f"{', '.join(sorted(_DERIVED_REQUIRED))}")
-        check_keys(where, raw, _DERIVED_REQUIRED)
-        sources = _sources(where, path, raw["source"], chain + (path.resolve(),))
-        return Spec(figure=path.stem, path=path, title=title, kind=kind, plot={}, sources=sources)
+        check_keys(where, raw, _DERIVED_REQUIRED, {"profile"})
+        sources = _sources(where, path, raw["source"], chain + (path.resolve(),), profile or raw.get("profile"))
+        return Spec(figure=path.stem, path=path, title=title, kind=kind, plot={}, sources=sources), raw
 
     check_keys(where, raw, _CURVES_REQUIRED, _CURVES_OPTIONAL)
     plot = _plot(where, raw.get("plot", {}))
@@ -233,7 +299,7 @@ def _load(path: Path, chain: tuple[Path, ...]) -> Spec:
     return Spec(
         figure=path.stem, path=path, title=title, kind=kind, plot=plot, robot=robot, gaits=gaits,
         methods=methods, k_b=k_b, reward=reward, steps=steps, seeds=seeds, ppo=ppo, smoke=smoke, variants=variants,
-    )
+    ), raw
 
 
 def _variants(where: str, value: Any, ppo: dict[str, Any], steps: int, smoke_steps: int,
@@ -260,7 +326,7 @@ def _variants(where: str, value: Any, ppo: dict[str, Any], steps: int, smoke_ste
     return tuple(variants)
 
 
-def _sources(where: str, path: Path, value: Any, chain: tuple[Path, ...]) -> tuple[Spec, ...]:
+def _sources(where: str, path: Path, value: Any, chain: tuple[Path, ...], profile: str | None) -> tuple[Spec, ...]:
     names = [value] if isinstance(value, str) else value
     if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
         raise ReproError(f"{where}: key 'source' = {value!r}; allowed: a figure name or a list of figure names")
@@ -272,7 +338,7 @@ def _sources(where: str, path: Path, value: Any, chain: tuple[Path, ...]) -> tup
             raise ReproError(f"{where}: key 'source' = {name!r}: {exc}") from None
         if source_path.resolve() in chain:
             raise ReproError(f"{where}: key 'source' = {name!r} refers back to this spec (a cycle)")
-        source = _load(source_path, chain)
+        source = _load(source_path, chain, profile)
         if source.kind != "curves":
             raise ReproError(
                 f"{where}: key 'source' = {name!r} is a '{source.kind}' spec; allowed: specs of kind 'curves' "
@@ -485,13 +551,14 @@ def expand(spec: Spec, smoke: bool = False, seeds: int | None = None) -> list[Ru
     from repro.feedforward import load_gait
 
     runs = []
+    profile = spec.profile or Profile(LITERAL, "", ACTION_ORIGINS[0], {})
     for gait in spec.gaits:
-        reward = spec.reward or load_gait(gait).reward
+        reward = profile.reward(spec.reward or load_gait(gait).reward)
         for method in spec.methods:
             for k_b in (FEEDBACK_ONLY_K_B,) if method in FEEDBACK_ONLY else spec.k_b:
                 for variant in variants:
                     ppo = variant.smoke_ppo if smoke else variant.ppo
-                    origin = variant.action_origin if method in FEEDBACK_ONLY and variant.action_origin else ACTION_ORIGINS[0]
+                    origin = (variant.action_origin or profile.action_origin) if method in FEEDBACK_ONLY else ACTION_ORIGINS[0]
                     checkpoint_every = ppo["buffer_size"] if smoke else FULL_CHECKPOINT_EVERY
                     for seed in range(n_seeds):
                         runs.append(
@@ -499,7 +566,7 @@ def expand(spec: Spec, smoke: bool = False, seeds: int | None = None) -> list[Ru
                                 figure=spec.figure, name=run_name(method, k_b, gait, seed, smoke, variant.name),
                                 robot=spec.robot, gait=gait, method=method, k_b=k_b, reward=variant.reward or reward,
                                 steps=steps, seed=seed, ppo=dict(ppo), smoke=smoke, checkpoint_every=checkpoint_every,
-                                variant=variant.name, action_origin=origin,
+                                variant=variant.name, action_origin=origin, profile=profile.name,
                             )
                         )
     return runs
