@@ -36,6 +36,18 @@ def _legacy_file(relative: str) -> bytes | None:
         return None
 
 
+def _file_now(legacy_name: str) -> bytes | None:
+    """The bytes a LEGACY_COMMIT path names today (URDFs by file name, wherever they live now)."""
+    from repro.robots import load_robot, robot_names
+
+    if legacy_name.startswith("urdf/"):
+        urdfs = {load_robot(name).urdf_path for name in robot_names()}
+        found = [path for path in urdfs if path.name == legacy_name.removeprefix("urdf/")]
+        return found[0].read_bytes() if found else None
+    path = paths.PACKAGE_DIR.parent / legacy_name
+    return path.read_bytes() if path.is_file() else None
+
+
 def _legacy_data_digest(config: RunConfig, read: Any) -> str | None:
     """The old key's data digest: sha256 over (path, sha256 of bytes) of the run's robot table,
     gait, rewards.toml and URDF (if in the checkout), sorted by path; `read` gives a file's bytes by its path."""
@@ -43,8 +55,8 @@ def _legacy_data_digest(config: RunConfig, read: Any) -> str | None:
 
     urdf = load_robot(config.robot).urdf_path
     files = [f"repro/data/robots/{config.robot}.toml", f"repro/data/gaits/{config.gait}.toml", "repro/data/rewards.toml"]
-    if urdf.is_relative_to(paths.ROOT):  # a URDF of pybullet_data (the A1's) comes with its pinned version
-        files.append(urdf.relative_to(paths.ROOT).as_posix())
+    if "pybullet_data" not in urdf.parts:  # pybullet_data's URDF (the A1's) came with its pinned version
+        files.append(f"urdf/{urdf.name}")  # where the project's URDFs were at LEGACY_COMMIT
     digest = hashlib.sha256()
     for name in sorted(files):
         data = read(name)
@@ -66,7 +78,7 @@ def legacy_key_holds(folder: Path, record: dict[str, Any]) -> bool:
                                              "versions": record["versions"]}).encode()).hexdigest()
     if old_key != record.get("key") or not folder.name.endswith(old_key[:12]):
         return False
-    if _legacy_data_digest(config, lambda name: (paths.ROOT / name).read_bytes()) == record["data"]:
+    if _legacy_data_digest(config, _file_now) == record["data"]:
         return True  # the data files are byte for byte those of the old key
     if _legacy_data_digest(config, _legacy_file) != record["data"]:
         return False

@@ -173,7 +173,7 @@ def test_rekey_moves_a_run_of_the_legacy_code_and_nothing_else(tmp_path: Path, r
     for code, kept in ((rekey.LEGACY_CODE, legacy), ("f" * 64, other)):
         config = dataclasses.replace(CONFIG, seed=len(legacy) + len(other))
         settings = {k: v for k, v in config.to_dict().items() if k not in cache.LABELS}
-        data = rekey._legacy_data_digest(config, lambda name: (ROOT / name).read_bytes())
+        data = rekey._legacy_data_digest(config, rekey._file_now)
         ingredients = {"config": settings, "code": code, "data": data, "versions": cache.library_versions()}
         key = cache.hashlib.sha256(cache.canonical_json(ingredients).encode()).hexdigest()
         folder = results / config.figure / f"{config.name}-{key[:12]}"
