@@ -17,7 +17,8 @@ from typing import Any
 from repro import paths
 from repro.behaviour import BEHAVIOUR
 from repro.cache import (
-    CONFIG_FILE, LABELS, PROSE_KEYS, atomic_write_json, canonical_json, config_record, data_content, library_versions, read_json,
+    CONFIG_FILE, LABELS, PROSE_KEYS, atomic_write_json, canonical_json, config_record, data_content, library_versions,
+    lock_holder, read_json,
     run_dir, run_folders, run_lock,
 )
 from repro.spec import RunConfig
@@ -104,8 +105,8 @@ def rekey(dry_run: bool = False) -> list[tuple[Path, Path]]:
             record = read_json(folder / CONFIG_FILE)
         except (OSError, ValueError):
             continue
-        if not isinstance(record, dict) or not legacy_key_holds(folder, record):
-            continue
+        if not isinstance(record, dict) or lock_holder(folder) is not None or not legacy_key_holds(folder, record):
+            continue  # a run training now is left alone: rekey it once it has finished
         config = RunConfig.from_dict(record["config"])
         target = run_dir(config)
         if target.exists():
