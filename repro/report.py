@@ -18,7 +18,8 @@ from repro import adaptation, paths, stats
 from repro.cache import atomic_write_text
 from repro.errors import ReproError
 from repro.plots import FigureRanges, FigureRuns, SeedCurve, load_curves, load_ranges
-from repro.spec import Spec, load_spec
+from repro.cache import run_folders
+from repro.spec import LITERAL, Spec, load_profiles, load_spec
 
 THRESHOLD_FRACTION = 0.8  # threshold = lowest start + 80% of the way to the best final reward
 SAME_TOL = 0.10  # "almost the same": final rewards within 10% of the figure's reward span
@@ -431,8 +432,8 @@ CLAIMS = (
 )
 
 
-def _load(figure: str, smoke: bool) -> FigureRuns | FigureRanges:
-    spec = load_spec(figure)
+def _load(figure: str, smoke: bool, profile: str = LITERAL) -> FigureRuns | FigureRanges:
+    spec = load_spec(figure, profile)
     return load_ranges(spec, smoke) if spec.kind == "adaptation" else load_curves(spec, smoke)
 
 
@@ -440,11 +441,17 @@ def _prepared(data: FigureRuns | FigureRanges) -> FigureStats | FigureRanges:
     return figure_stats(data) if isinstance(data, FigureRuns) else data
 
 
-def judge(claim: Claim, cache: dict[tuple[str, bool], Any]) -> Result:
-    """Verdict of one claim from the best evidence there is: complete full runs, full runs with a
-    seed per curve (provisional), complete smoke runs ('smoke only'), else 'not yet run'."""
+def judge(claim: Claim, cache: dict[tuple[str, bool], Any], profile: str = LITERAL) -> Result:
+    """Verdict of one claim under `profile` from the best evidence there is: complete full runs,
+    full runs with a seed per curve (provisional), complete smoke runs ('smoke only'), else 'not yet run'."""
     def data(smoke: bool) -> dict[str, Any]:
-        return {f: cache.setdefault((f, smoke), _load(f, smoke)) for f in claim.figures}
+        loaded = {}
+        for f in claim.figures:  # keyed (figure, smoke) for the literal profile, (figure, smoke, profile) otherwise
+            key = (f, smoke) if profile == LITERAL else (f, smoke, profile)
+            if key not in cache:
+                cache[key] = _load(f, smoke, profile)
+            loaded[f] = cache[key]
+        return loaded
 
     full, smoke = data(False), data(True)
     missing = [f"{f}: {item}" for f, d in full.items() for item in d.missing]
@@ -493,8 +500,10 @@ def _figure_table(s: FigureStats) -> list[str]:
     return lines + [""]
 
 
-def _markdown(results: list[tuple[Claim, Result]], figures: list[FigureStats]) -> str:
-    commits = sorted({c for _, r in results for c in r.commits})
+def _markdown(by_profile: dict[str, list[tuple[Claim, Result]]], figures: list[FigureStats]) -> str:
+    results = by_profile[LITERAL]
+    others = [p for p in by_profile if p != LITERAL]
+    commits = sorted({c for rs in by_profile.values() for _, r in rs for c in r.commits})
     out = [
         "# Claims report: do our runs reproduce the paper?",
         "",
@@ -503,11 +512,17 @@ def _markdown(results: list[tuple[Claim, Result]], figures: list[FigureStats]) -
         "",
         "## Summary",
         "",
-        "| # | claim | figures | verdict | numbers from |",
-        "|---|---|---|---|---|",
+        "| # | claim | figures | verdict | numbers from |" + "".join(f" {p} profile | numbers from |" for p in others),
+        "|---|---|---|---|---|" + "---|---|" * len(others),
     ]
-    for c, r in results:
-        out.append(f"| {c.number} | {_cell(c.text)} | {', '.join(c.figures)} | **{r.verdict}** | {r.source} |")
+    for i, (c, r) in enumerate(results):
+        more = "".join(f" **{by_profile[p][i][1].verdict}** | {by_profile[p][i][1].source} |" for p in others)
+        out.append(f"| {c.number} | {_cell(c.text)} | {', '.join(c.figures)} | **{r.verdict}** | {r.source} |{more}")
+    if others:
+        profiles = load_profiles()
+        out += ["", "Profiles: the verdict columns are the paper as written (literal) and "
+                + "; ".join(f"the {p} profile ({profiles[p].description}; repro/data/profiles.toml)" for p in others)
+                + ". Each profile's runs are its own figures (FIG_PROFILE)."]
     out += [
         "",
         "## Definitions",
@@ -546,7 +561,7 @@ def _markdown(results: list[tuple[Claim, Result]], figures: list[FigureStats]) -
         "## Claims",
         "",
     ]
-    for claim, r in results:
+    for i, (claim, r) in enumerate(results):
         out += [
             f"### Claim {claim.number}: {claim.text}",
             "",
@@ -555,13 +570,11 @@ def _markdown(results: list[tuple[Claim, Result]], figures: list[FigureStats]) -
             f"- Verdict: **{r.verdict}** (numbers from: {r.source})",
             "",
         ]
-        if r.checks:
-            out += ["Checks:", ""] + [f"- [{MARKS[c.passed]}] {c.rule}" for c in r.checks] + [""]
-        if r.measures:
-            out += ["| measure | our number |", "|---|---|"]
-            out += [f"| {_cell(m.name)} | {m.text()} |" for m in r.measures] + [""]
-        if r.missing:
-            out += [f"Full runs not complete ({len(r.missing)}):", ""] + [f"- {m}" for m in r.missing] + [""]
+        out += _claim_numbers(r)
+        for p in others:
+            other = by_profile[p][i][1]
+            out += [f"#### Claim {claim.number} under the {p} profile", "",
+                    f"- Verdict: **{other.verdict}** (numbers from: {other.source})", ""] + _claim_numbers(other)
     if figures:
         out += ["## Numbers per figure", ""]
         for s in figures:
@@ -569,15 +582,29 @@ def _markdown(results: list[tuple[Claim, Result]], figures: list[FigureStats]) -
     return "\n".join(out).rstrip() + "\n"
 
 
-def _csv(results: list[tuple[Claim, Result]]) -> str:
+def _claim_numbers(r: Result) -> list[str]:
+    """A claim's checks, measures and missing runs under one profile, as REPORT.md lists them."""
+    out: list[str] = []
+    if r.checks:
+        out += ["Checks:", ""] + [f"- [{MARKS[c.passed]}] {c.rule}" for c in r.checks] + [""]
+    if r.measures:
+        out += ["| measure | our number |", "|---|---|"]
+        out += [f"| {_cell(m.name)} | {m.text()} |" for m in r.measures] + [""]
+    if r.missing:
+        out += [f"Full runs not complete ({len(r.missing)}):", ""] + [f"- {m}" for m in r.missing] + [""]
+    return out
+
+
+def _csv(by_profile: dict[str, list[tuple[Claim, Result]]]) -> str:
     handle = io.StringIO()
     writer = csv.writer(handle, lineterminator="\n")
-    writer.writerow(["claim", "verdict", "source", "kind", "name", "value", "ci_low", "ci_high", "passed"])
-    for claim, r in results:
-        rows = [["check", c.rule, "", "", "", "undecided" if c.passed is None else c.passed] for c in r.checks]
-        rows += [["measure", m.name, m.value, *(m.ci or ("", "")), ""] for m in r.measures]
-        for row in rows or [["", "", "", "", "", ""]]:
-            writer.writerow([claim.number, r.verdict, r.source, *row])
+    writer.writerow(["claim", "verdict", "source", "kind", "name", "value", "ci_low", "ci_high", "passed", "profile"])
+    for profile, results in by_profile.items():
+        for claim, r in results:
+            rows = [["check", c.rule, "", "", "", "undecided" if c.passed is None else c.passed] for c in r.checks]
+            rows += [["measure", m.name, m.value, *(m.ci or ("", "")), ""] for m in r.measures]
+            for row in rows or [["", "", "", "", "", ""]]:
+                writer.writerow([claim.number, r.verdict, r.source, *row, profile])
     return handle.getvalue()
 
 
@@ -614,23 +641,31 @@ def figure_summary(spec: Spec, smoke: bool = False) -> str:
     return "\n".join(lines).rstrip()
 
 
+def judged_profiles() -> list[str]:
+    """The literal profile, and every other profile with a run folder of a claim's figure."""
+    figures = {f for claim in CLAIMS for f in claim.figures}
+    return [p for p in load_profiles() if p == LITERAL or any(run_folders(f"{f}_{p}") for f in figures)]
+
+
 def write_report() -> None:
     """Judge every claim from the caches; write REPORT.md and REPORT.csv into paths.figures_dir()."""
     cache: dict[tuple[str, bool], Any] = {}
-    results = [(claim, judge(claim, cache)) for claim in CLAIMS]
+    by_profile = {profile: [(claim, judge(claim, cache, profile)) for claim in CLAIMS] for profile in judged_profiles()}
+    results = by_profile[LITERAL]
     figures = []
-    for figure in dict.fromkeys(f for f, _ in cache):
+    for figure in dict.fromkeys(key[0] for key in cache if len(key) == 2):
         usable = [cache[figure, smoke] for smoke in (False, True) if cache[figure, smoke].usable]
         if usable and isinstance(usable[0], FigureRuns):
             figures.append(figure_stats(usable[0]))
     out_dir = paths.figures_dir()
     out_dir.mkdir(parents=True, exist_ok=True)
-    if not any(r.commits for _, r in results) and (out_dir / "REPORT.md").is_file():
+    if not any(r.commits for rs in by_profile.values() for _, r in rs) and (out_dir / "REPORT.md").is_file():
         # after a code change every cached run is stale until retrained: keep the report judged before
         print(f"no current run for any claim (all missing or stale: `repro status`); kept {out_dir / 'REPORT.md'}")
         return
-    atomic_write_text(out_dir / "REPORT.md", _markdown(results, figures))
-    atomic_write_text(out_dir / "REPORT.csv", _csv(results))
-    for claim, r in results:
-        print(f"claim {claim.number}: {r.verdict} ({r.source})")
+    atomic_write_text(out_dir / "REPORT.md", _markdown(by_profile, figures))
+    atomic_write_text(out_dir / "REPORT.csv", _csv(by_profile))
+    for profile, rs in by_profile.items():
+        for claim, r in rs:
+            print(f"claim {claim.number}{'' if profile == LITERAL else f' ({profile} profile)'}: {r.verdict} ({r.source})")
     print(f"wrote {out_dir / 'REPORT.md'} and {out_dir / 'REPORT.csv'}")

@@ -256,3 +256,27 @@ def test_cli_report_fig_prints_a_study_curve_by_curve_against_the_first(repro, t
     assert row.endswith("| 500 (95% CI [500, 500]) |")  # final episode lengths: 900 - 400 in every resample
     assert "| 150 (95% CI [100, 200]) | " in done.stdout and "| 400 (95% CI [400, 400]) |" in done.stdout
     assert not list((tmp_path / "figures").iterdir()), "REPORT.md is left alone"
+
+
+def test_each_profile_with_runs_gets_its_own_verdicts(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The literal runs reproduce claim 1; a profile whose runs were built against it does not,
+    and REPORT.md and REPORT.csv say both, side by side; a profile without runs is left out."""
+    from repro import spec as spec_module
+
+    profiles = tmp_path / "profiles.toml"
+    profiles.write_text('[literal]\ndescription = "the paper"\n\n[trial]\ndescription = "IML at the reset pose"\n'
+                        'action_origin = "reset_pose"\n\n[unused]\ndescription = "never run"\n')
+    monkeypatch.setattr(spec_module, "PROFILES_FILE", profiles)
+    for figure in ("fig5", "fig6"):
+        write_curves(figure, stepping(fail=False))
+        for config in expand(load_spec(figure, "trial")):
+            write_run(config, stepping(fail=True)(config))
+    assert report.judged_profiles() == ["literal", "trial"]
+    report.write_report()
+    md = (paths.figures_dir() / "REPORT.md").read_text()
+    (claim1,) = [line for line in md.splitlines() if line.startswith("| 1 |")]
+    assert claim1.endswith("| **reproduced** | full runs | **not reproduced** | full runs |"), claim1
+    assert "#### Claim 1 under the trial profile" in md and "unused" not in md
+    rows = [row for row in csv.DictReader((paths.figures_dir() / "REPORT.csv").open()) if row["claim"] == "1"]
+    assert {(row["profile"], row["verdict"]) for row in rows} == {("literal", report.REPRODUCED),
+                                                                   ("trial", report.NOT_REPRODUCED)}
