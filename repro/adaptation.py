@@ -128,7 +128,7 @@ def _wanted(config: RunConfig) -> dict:
     return {"source_run": run_dir(config).name, "source_config": config.to_dict(), "settings": settings(config.smoke)}
 
 
-def _cached(config: RunConfig) -> bool:
+def ranges_cached(config: RunConfig) -> bool:
     """Its ranges are on disk, measured for this source run and the current settings."""
     out = output_dir(run_dir(config))
     on_disk = (out / "range.csv").exists() and (out / CONFIG_FILE).exists()
@@ -137,7 +137,7 @@ def _cached(config: RunConfig) -> bool:
 
 def _needs_evaluation(config: RunConfig) -> bool:
     """The source run is finished and its ranges are not cached for the current settings."""
-    return run_state(run_dir(config)).state == "done" and not _cached(config)
+    return run_state(run_dir(config)).state == "done" and not ranges_cached(config)
 
 
 def evaluate_run(config: RunConfig) -> Path | None:
@@ -146,7 +146,7 @@ def evaluate_run(config: RunConfig) -> Path | None:
     if run_state(source).state != "done":
         return None
     out = output_dir(source)
-    if _cached(config):
+    if ranges_cached(config):
         return out
     wanted = _wanted(config)
     from stable_baselines3 import PPO

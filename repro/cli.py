@@ -58,12 +58,16 @@ def _cmd_list(args: argparse.Namespace) -> int:
             print(f"repro: error: {exc}", file=sys.stderr)
             failed = True
             continue
-        runs = {run_dir(run): run for run in expand(spec)}
+        runs = {run_dir(run): run for run in expand(spec, smoke=args.smoke)}
         states = {folder: run_state(folder) for folder in runs}
         counts = _counts(states.values())
         print(f"{spec.figure:<6} {spec.kind:<10} {spec.title}")
         if spec.sources:
             print(f"       uses the runs of {', '.join(s.figure for s in spec.sources)}: {len(runs)} runs, {counts}")
+            if spec.kind == "adaptation":  # what `repro plot` draws: ranges, measured from done runs
+                measured = sum(map(_lazy("repro.adaptation").ranges_cached, runs.values()))
+                print(f"       ranges measured for {measured} of {len(runs)} (`repro run {spec.figure}` measures "
+                      "those of done runs)")
             continue
         print(f"       {len(runs)} runs: {counts}")
         for folder, run in runs.items():
@@ -305,6 +309,7 @@ def _parser() -> argparse.ArgumentParser:
 
     p = commands.add_parser("list", help="figures, their runs and each run's state")
     p.add_argument("figures", nargs="*", metavar="FIG", help="figure names or spec files (default: all figures)")
+    p.add_argument("--smoke", action="store_true", help="the specs' shortened [smoke] runs")
     _add_profile(p)
     p.set_defaults(handler=_cmd_list)
 

@@ -9,7 +9,7 @@ report, so a reader can check each verdict by hand from the numbers beside it.
 import csv
 import io
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -618,9 +618,11 @@ def figure_summary(spec: Spec, smoke: bool = False) -> str:
         raise ReproError(f"{spec.path}: kind '{spec.kind}'; `repro report FIG` summarises specs of kind 'curves' "
                          "(the ones that train); `repro report` alone judges the derived figures' claims")
     runs = load_curves(spec, smoke)
-    if not runs.usable:
-        lacking = ", ".join(g.label for g in runs.groups if not g.seeds)
-        return f"### {spec.figure}{' (SHORTENED smoke runs)' if smoke else ''}: no complete run yet for {lacking} (`repro status`)"
+    lacking = [g.label for g in runs.groups if not g.seeds]
+    if len(lacking) == len(runs.groups):
+        return (f"### {spec.figure}{' (SHORTENED smoke runs)' if smoke else ''}: no complete run yet for "
+                f"{', '.join(lacking)} (`repro status`)")
+    runs = replace(runs, groups=tuple(g for g in runs.groups if g.seeds))  # the curves that have numbers
     s = figure_stats(runs)
     lines = _figure_table(s)
     first = runs.groups[0].label
@@ -637,6 +639,7 @@ def figure_summary(spec: Spec, smoke: bool = False) -> str:
             bound = " (a bound: seeds that never reached the threshold count their last step)" if g.censored or base.censored else ""
             lines.append(f"| {group.label} | {diff.text()} | {ratio.text()}{bound} | {longer.text()} |")
         lines.append("")
+    lines += [f"no complete run yet, left out: {label}" for label in lacking]
     lines += [f"not done, left out: {name}" for name in runs.missing]
     return "\n".join(lines).rstrip()
 
