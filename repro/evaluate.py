@@ -33,6 +33,7 @@ class Episode:
     mean_abs_rpy_deg: tuple[float, float, float]  # |roll|, |pitch|, |yaw| averaged over the steps: the balance term's parts
     foot_lift_cm: float  # median over the feet of each foot's height range (95th - 5th percentile): steps or stands
     mean_joint_error_deg: float  # |theta - theta_ref| averaged over joints and steps: tracks the reference or not
+    end_yaw_deg: tuple[float, float]  # body yaw and mean foot yaw at the end: feet turned with the body = slip
 
 
 def run_episode(env: InstructionEnv, act: Callable[[np.ndarray], np.ndarray], seed: int = 0) -> Episode:
@@ -55,9 +56,14 @@ def run_episode(env: InstructionEnv, act: Callable[[np.ndarray], np.ndarray], se
             break
     roll, pitch, yaw = (float(v) for v in np.mean(tilts, axis=0))
     heights = np.asarray(feet)
+    import pybullet as p
+
+    feet_quat = [link[1] for link in p.getLinkStates(env.sim.robot_id, env.sim.foot_ids, physicsClientId=env.sim.client)]
+    feet_yaw = float(np.degrees(np.mean([p.getEulerFromQuaternion(q)[2] for q in feet_quat])))
     lift_cm = 100.0 * float(np.median(np.percentile(heights, 95, axis=0) - np.percentile(heights, 5, axis=0)))
     return Episode(length, bool(terminated), total, terms, float(np.mean(speeds)),
-                   float(info["base_pos"][0]) - start_x, (roll, pitch, yaw), lift_cm, float(np.mean(errors)))
+                   float(info["base_pos"][0]) - start_x, (roll, pitch, yaw), lift_cm, float(np.mean(errors)),
+                   (float(info["rpy_deg"][2]), feet_yaw))
 
 
 def evaluate(gait: str, policy: Path | None = None, episodes: int = 1, noise: bool = False,
@@ -100,10 +106,12 @@ def evaluate(gait: str, policy: Path | None = None, episodes: int = 1, noise: bo
 def table(episodes: list[Episode]) -> str:
     """Episodes as aligned text: one row each, the reward terms as columns (sum, and per step)."""
     names = sorted({name for e in episodes for name in e.terms})
-    header = ["episode", "length", "fell", "return", *names, "distance_m", "speed_m_s", "|roll| |pitch| |yaw| deg"]
+    header = ["episode", "length", "fell", "return", *names, "distance_m", "speed_m_s", "|roll| |pitch| |yaw| deg",
+              "foot_lift_cm", "joint_error_deg", "end yaw: body, feet deg"]
     rows = [[str(i), str(e.length), "yes" if e.fell else "no", f"{e.episode_return:.1f}",
              *(f"{e.terms.get(n, 0.0):.1f} ({e.terms.get(n, 0.0) / e.length:+.3f}/step)" for n in names),
              f"{e.distance_m:.2f}", f"{e.mean_forward_speed_m_s:.3f}",
-             " ".join(f"{a:.1f}" for a in e.mean_abs_rpy_deg)] for i, e in enumerate(episodes)]
+             " ".join(f"{a:.1f}" for a in e.mean_abs_rpy_deg), f"{e.foot_lift_cm:.1f}", f"{e.mean_joint_error_deg:.1f}",
+             " ".join(f"{a:.1f}" for a in e.end_yaw_deg)] for i, e in enumerate(episodes)]
     widths = [max(len(r[c]) for r in [header, *rows]) for c in range(len(header))]
     return "\n".join("  ".join(cell.rjust(w) for cell, w in zip(r, widths)) for r in [header, *rows])
