@@ -232,6 +232,21 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_init(args: argparse.Namespace) -> int:
+    from repro import paths
+
+    folder = (args.dir or Path.cwd()).resolve()
+    written = paths.init_workspace(folder)
+    specs = [p for p in written if p.suffix == ".toml" and p.parent != folder]
+    for path in [*([folder / "experiments"] if specs else []), *(p for p in written if p not in specs)]:
+        print(f"wrote {path}{f'/ ({len(specs)} specs)' if path.name == 'experiments' else ''}")
+    if not written:
+        print(f"{folder} is a repro workspace already; nothing written")
+        return 0
+    print(f"{folder} is a repro workspace: cd there, then `repro list`, `repro run fig7 --smoke`")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     return _lazy("repro.bench").main(args.quick) or 0
 
@@ -306,6 +321,11 @@ def _cmd_render(args: argparse.Namespace) -> int:
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="repro", description="Reproduce 'instruction learning' (Ye et al.): train, cache, plot.")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = commands.add_parser("init", help="make a folder a workspace: experiments/ (the paper's specs), "
+                            "a README and the repro.toml marker")
+    p.add_argument("dir", nargs="?", type=Path, metavar="DIR", help="the folder (default: the current one)")
+    p.set_defaults(handler=_cmd_init)
 
     p = commands.add_parser("list", help="figures, their runs and each run's state")
     p.add_argument("figures", nargs="*", metavar="FIG", help="figure names or spec files (default: all figures)")

@@ -1,4 +1,4 @@
-"""Robots as data: a URDF plus a table in repro/data/robots/<name>.toml.
+"""Robots as data: a URDF (in repro/data/urdf/, or pybullet_data's) plus a table in repro/data/robots/<name>.toml.
 
 All angles a user sees are in the paper's joint frame (zero = the standing pose of the paper's
 Fig. 4); the table's `urdf_offset_deg` converts: urdf angle = paper angle + offset. Joint ranges

@@ -173,8 +173,8 @@ class Spec:
 
 
 def figure_names() -> list[str]:
-    """The paper's figures with a spec in experiments/, in figure order (fig5 before fig10)."""
-    return sorted((p.stem for p in paths.EXPERIMENTS_DIR.glob("*.toml")), key=_natural_key)
+    """The paper's figures with a spec in the workspace's experiments/, in figure order (fig5 before fig10)."""
+    return sorted((p.stem for p in paths.experiments_dir().glob("*.toml")), key=_natural_key)
 
 
 def _natural_key(name: str) -> list[Any]:
@@ -190,7 +190,7 @@ def spec_path(figure: str, relative_to: Path | None = None) -> Path:
         if not _is_file(path):
             raise ReproError(f"{path}: spec file not found")
         return path
-    path = paths.EXPERIMENTS_DIR / f"{figure}.toml"
+    path = paths.experiments_dir() / f"{figure}.toml"
     if not _is_file(path):
         names = figure_names()
         raise ReproError(
