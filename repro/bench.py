@@ -16,7 +16,8 @@ faster rollout. Phases 2 and 3 alternate in rounds (3, or 1 with --quick), each 
 PPO iteration per run. Within training, the time in env.step and in PPO's update is clocked too
 (the training processes only), so the CSV also says where training time goes, a split that machine
 load cannot skew the way it skews two phases. Results go to results/bench/bench-<UTC time>.csv
-with the commit (and whether the tree had edits: git_dirty) and machine beside them.
+with the commit (and whether the tree had edits: git_dirty) and machine beside them; a quick
+bench's CSV (bench-<UTC time>-quick.csv) is git-ignored.
 """
 
 import dataclasses
@@ -124,6 +125,7 @@ def _rate(results: list[tuple]) -> float:
 def main(quick: bool = False) -> int:
     """Env and training phases alternate in rounds (env, training in each precision, env, ...) so
     that a machine's changing load hits all alike; the ratio is their totals', each round's is printed."""
+    output_path(quick, "")  # outside a workspace (and without REPRO_RESULTS) this fails now, not after the bench
     jobs = os.cpu_count() or 1
     physics_s, env_s, rounds = (3.0, 8.0, 1) if quick else (10.0, 15.0, 3)
     default = load_ppo_defaults()["matmul_precision"]
@@ -146,9 +148,8 @@ def main(quick: bool = False) -> int:
             _print_row(rows[-1])
     commit, dirty = git_state()
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-    out_dir = paths.results_dir() / "bench"
-    out_dir.mkdir(parents=True, exist_ok=True)
-    out = out_dir / f"bench-{stamp}{'-quick' if quick else ''}.csv"
+    out = output_path(quick, stamp)
+    out.parent.mkdir(parents=True, exist_ok=True)
     extra = {
         "quick": quick, "commit": (commit or "unknown")[:10], "git_dirty": dirty, "machine": f"{platform.node()} {platform.processor() or platform.machine()}",
         "cpus": jobs, **{f"v_{k}": v for k, v in library_versions().items()},
@@ -156,6 +157,12 @@ def main(quick: bool = False) -> int:
     atomic_write_text(out, csv_text([{**row, **extra} for row in rows], (*rows[0], *extra)))
     print(f"wrote {out}")
     return 0
+
+
+def output_path(quick: bool, stamp: str) -> Path:
+    """results/bench/bench-<stamp>.csv; a quick bench's name ends in -quick, which .gitignore keeps
+    out of git (a check of the machine, not a measurement to commit)."""
+    return paths.results_dir() / "bench" / f"bench-{stamp}{'-quick' if quick else ''}.csv"
 
 
 def _row(robot_name: str, precision: str, jobs: int, rounds: int, physics: float, env_rates: list[float],

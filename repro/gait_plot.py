@@ -17,9 +17,6 @@ from repro.errors import ReproError
 from repro.feedforward import Gait, gait_names, load_gait
 from repro.robots import CONTROL_DT_S
 
-DOCS_IMG_DIR = paths.ROOT / "docs" / "img"
-
-
 def list_gaits() -> list[dict]:
     """One row per gait for `repro gait list`."""
     rows = []
@@ -107,7 +104,7 @@ def show_gait(name: str, out: Path | None = None) -> Path:
 
     run = run_hung(name)
     gait = run.gait
-    out = out or DOCS_IMG_DIR / f"gait_{name}.png"
+    out = out or paths.figures_dir() / f"gait_{name}.png"  # docs/img/ only when asked (--out)
     out.parent.mkdir(parents=True, exist_ok=True)
     moving = [j for j in range(len(run.joint_names)) if np.ptp(run.theta_ref_rad[:, j]) > 1e-9]
     kinds = list(dict.fromkeys(_leg_and_kind(run.joint_names[j])[1] for j in moving))
