@@ -38,11 +38,14 @@ DEFAULT_SMOKE_SEEDS = 1
 VARIANT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9.-]{0,31}")  # part of run folder names: no '_', '/' or spaces
 MAX_SEEDS = 1000  # far beyond any study; a typo of 10**9 seeds must fail here, not hang expanding the grid
 
-_CURVES_REQUIRED = {"title", "kind", "robot", "gaits", "methods", "k_b", "steps", "smoke"}
-_CURVES_OPTIONAL = {"reward", "seeds", "ppo", "variants", "plot", "profile"}
+_CURVES_REQUIRED = {"title", "kind", "robot", "gaits", "methods", "steps"}
+_CURVES_OPTIONAL = {"k_b", "smoke", "reward", "seeds", "ppo", "variants", "plot", "profile"}
 _DERIVED_REQUIRED = {"title", "kind", "source"}
 _SMOKE_REQUIRED = {"steps"}
 _SMOKE_OPTIONAL = {"seeds", "ppo"}
+# A spec without [smoke] gets this one, the block every paper spec writes out: two PPO updates of
+# 1024 steps from one env (a 1000-step episode ends in every smoke run, so no NaN curve rows).
+DEFAULT_SMOKE: dict[str, Any] = {"steps": 2048, "seeds": 1, "ppo": {"buffer_size": 1024, "batch_size": 256, "n_envs": 1}}
 _PLOT_KEYS = {"curve_by", "smoothing", "panels"}
 
 # Ranges of the numeric PPO settings; the type of each setting is that of its default in ppo.toml.
@@ -286,13 +289,13 @@ def _load_raw(path: Path, chain: tuple[Path, ...], profile: str | None) -> tuple
     gaits = _gaits(where, raw["gaits"], robot)
     reward = _reward(where, raw["reward"]) if "reward" in raw else None
     methods = _string_list(where, "methods", raw["methods"], METHODS)
-    k_b = _k_b(where, raw["k_b"])
+    k_b = _k_b(where, raw["k_b"]) if "k_b" in raw else _no_k_b(where, methods)
     ppo = merge_ppo(where, "ppo", load_ppo_defaults(), raw.get("ppo", {}))
-    steps = _count(where, "steps", raw["steps"])
-    _check_steps(where, "steps", steps, ppo)
+    steps = _count(where, "steps", raw["steps"])  # at least one PPO update: checked when the full runs expand
     seeds = _count(where, "seeds", raw.get("seeds", DEFAULT_SEEDS), MAX_SEEDS)
-    smoke = _smoke(where, raw["smoke"], ppo)
-    variants = _variants(where, raw["variants"], ppo, steps, smoke.steps, raw["smoke"].get("ppo", {})) if "variants" in raw else ()
+    smoke_table = raw.get("smoke", DEFAULT_SMOKE)
+    smoke = _smoke(where, smoke_table, ppo)
+    variants = _variants(where, raw["variants"], ppo, smoke.steps, smoke_table.get("ppo", {})) if "variants" in raw else ()
     if plot.get("curve_by") == "variant" and not variants:
         raise ReproError(f"{where}: [plot] key 'curve_by' = 'variant' but the spec has no [variants.NAME] tables; "
                          f"allowed: {', '.join(a for a in CURVE_BY if a != 'variant')}, or add [variants]")
@@ -302,7 +305,7 @@ def _load_raw(path: Path, chain: tuple[Path, ...], profile: str | None) -> tuple
     ), raw
 
 
-def _variants(where: str, value: Any, ppo: dict[str, Any], steps: int, smoke_steps: int,
+def _variants(where: str, value: Any, ppo: dict[str, Any], smoke_steps: int,
               smoke_overrides: dict[str, Any]) -> tuple[Variant, ...]:
     """[variants.NAME] tables: each one's PPO settings over [ppo], and its smoke settings under [smoke.ppo]."""
     if not isinstance(value, dict) or not value or not all(isinstance(v, dict) for v in value.values()):
@@ -318,8 +321,7 @@ def _variants(where: str, value: Any, ppo: dict[str, Any], steps: int, smoke_ste
         reward = _reward(f"{where}: [{table}]", overrides.pop("reward")) if "reward" in overrides else None
         origin = (_one_of(f"{where}: [{table}]", "action_origin", overrides.pop("action_origin"), ACTION_ORIGINS)
                   if "action_origin" in overrides else None)
-        variant_ppo = merge_ppo(where, table, ppo, overrides)
-        _check_steps(f"{where}: [{table}]", "steps", steps, variant_ppo)
+        variant_ppo = merge_ppo(where, table, ppo, overrides)  # full steps against it: in expand
         smoke_ppo = merge_ppo(where, "smoke.ppo", variant_ppo, smoke_overrides)
         _check_steps(f"{where}: [smoke] with [{table}]", "steps", smoke_steps, smoke_ppo)
         variants.append(Variant(name, variant_ppo, smoke_ppo, reward, origin))
@@ -407,6 +409,17 @@ def _k_b(where: str, value: Any) -> tuple[float, ...]:
     if len(set(k_b)) != len(k_b):
         raise ReproError(f"{where}: key 'k_b' = {value!r} lists a value twice; each value gives runs of its own")
     return k_b
+
+
+def _no_k_b(where: str, methods: tuple[str, ...]) -> tuple[float, ...]:
+    """A spec without `k_b`: fine if all its methods ignore it (a = a_fb), as IML and IML-RO do."""
+    bounded = [m for m in methods if m not in FEEDBACK_ONLY]
+    if bounded:
+        low, high = K_B_RANGE
+        raise ReproError(f"{where}: missing required key 'k_b': methods {', '.join(bounded)} bound their feedback by it; "
+                         f"allowed: a non-empty list of numbers in [{low}, {high}] (it may be left out only when "
+                         f"every method is one of {', '.join(FEEDBACK_ONLY)})")
+    return (FEEDBACK_ONLY_K_B,)
 
 
 def _number(where: str, key: str, value: Any, low: float | None, high: float | None) -> float:
@@ -532,6 +545,15 @@ def run_name(method: str, k_b: float, gait: str, seed: int, smoke: bool, variant
     return f"{method}{kb}_{gait}{f'_{variant}' if variant else ''}_s{seed}{'_smoke' if smoke else ''}"
 
 
+def _check_full_steps(spec: Spec) -> None:
+    """Full-length runs of fewer steps than one PPO update are refused when they are asked for, not
+    when the spec loads: a quick spec's `--smoke` runs train whatever its `steps`."""
+    assert spec.ppo is not None
+    _check_steps(str(spec.path), "steps", spec.steps, spec.ppo)
+    for variant in spec.variants:
+        _check_steps(f"{spec.path}: [variants.{variant.name}]", "steps", spec.steps, variant.ppo)
+
+
 def expand(spec: Spec, smoke: bool = False, seeds: int | None = None) -> list[RunConfig]:
     """The grid gaits x methods x k_b x variants x seeds as RunConfigs; derived specs give their sources' runs.
 
@@ -545,6 +567,7 @@ def expand(spec: Spec, smoke: bool = False, seeds: int | None = None) -> list[Ru
         steps, n_seeds = spec.smoke.steps, spec.smoke.seeds
     else:
         steps, n_seeds = spec.steps, spec.seeds
+        _check_full_steps(spec)
     if seeds is not None:
         n_seeds = seeds
     variants = spec.variants or (Variant("", spec.ppo, spec.smoke.ppo),)

@@ -6,7 +6,9 @@ import pytest
 
 from repro.errors import ReproError
 from repro.paths import ROOT
-from repro.spec import FULL_CHECKPOINT_EVERY, RunConfig, expand, figure_names, load_ppo_defaults, load_spec
+from repro.spec import (
+    DEFAULT_SMOKE, FULL_CHECKPOINT_EVERY, RunConfig, expand, figure_names, load_ppo_defaults, load_spec,
+)
 
 GOOD = """\
 title = "test spec"
@@ -64,7 +66,8 @@ BAD = {
                            ["[plot]", "'panels'", "'length'", "allowed: reward, episode_length"]),
     "plot panel twice": (('curve_by = "method"', 'curve_by = "method"\npanels = ["reward", "reward"]'),
                          ["[plot]", "'panels'", "'reward' twice", "each value is one panel"]),
-    "no smoke table": (("[smoke]\nsteps = 2048\n\n[smoke.ppo]\nbuffer_size = 1024\nbatch_size = 256\n", ""), ["missing", "smoke"]),
+    "k_b missing with INL": (("k_b = [0.1, 0.5]\n", ""), ["missing required key 'k_b'", "methods INL bound",
+                                                           "numbers in [0.0, 2.0]", "one of IML, IML-RO"]),
     "toml syntax": (("seeds = 2", "seeds = = 2"), ["TOML syntax error", "line 8"]),
     "unterminated string": (('title = "test spec"', 'title = "test spec'), ["TOML syntax error", "line 1"]),
     "title not a string": (('title = "test spec"', "title = 3"), ["'title'", "3", "a non-empty string"]),
@@ -253,3 +256,94 @@ def test_run_config_round_trips_and_rejects_stale_dicts() -> None:
         RunConfig.from_dict({k: v for k, v in data.items() if k != "seed"})
     older = {k: v for k, v in data.items() if k != "variant"}  # a config.json written before [variants]
     assert RunConfig.from_dict(older) == config and config.variant == ""
+
+
+# --- what a user's spec may leave out -------------------------------------------------------------
+
+SMOKE_BLOCK = "[smoke]\nsteps = 2048\n\n[smoke.ppo]\nbuffer_size = 1024\nbatch_size = 256\n"
+
+
+def _without_smoke(text: str) -> str:
+    """A spec's text with its [smoke] and [smoke.ppo] tables cut out (up to the next other table)."""
+    kept, inside = [], False
+    for line in text.splitlines(keepends=True):
+        if line.startswith("["):
+            inside = line.startswith(("[smoke]", "[smoke."))
+        if not inside:
+            kept.append(line)
+    return "".join(kept)
+
+
+def test_a_spec_without_smoke_gets_the_block_every_paper_spec_writes(tmp_path: Path) -> None:
+    mine = GOOD.replace(SMOKE_BLOCK, "")
+    assert "[smoke" not in mine
+    explicit = GOOD.replace(SMOKE_BLOCK, "[smoke]\nsteps = 2048\nseeds = 1\n\n[smoke.ppo]\nbuffer_size = 1024\n"
+                                         "batch_size = 256\nn_envs = 1\n")  # DEFAULT_SMOKE written out
+    default, written = (expand(load_spec(str(write(tmp_path, text, name))), smoke=True)
+                        for text, name in ((mine, "mine.toml"), (explicit, "mine_too.toml")))
+    assert [c.to_dict() | {"figure": ""} for c in default] == [c.to_dict() | {"figure": ""} for c in written]
+    assert {(c.steps, c.seed, c.ppo["buffer_size"], c.ppo["batch_size"], c.ppo["n_envs"]) for c in default} == {
+        (2048, 0, 1024, 256, 1)}
+
+
+@pytest.mark.parametrize("path", sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "experiments").rglob("*.toml")))
+def test_every_experiment_expands_the_same_with_its_smoke_block_left_out(path: str, tmp_path: Path) -> None:
+    """The default [smoke] is what the specs under experiments/ write: leaving it out changes no run,
+    and the specs that do write one keep their configs (and keys) as they are."""
+    import tomllib
+
+    text = (ROOT / path).read_text()
+    raw = tomllib.loads(text)
+    spec = load_spec(str(ROOT / path))
+    if spec.kind != "curves" or {**raw["smoke"], "seeds": raw["smoke"].get("seeds", 1)} != DEFAULT_SMOKE:
+        pytest.skip("no [smoke] block, or one other than the default")
+    copy = write(tmp_path, _without_smoke(text), Path(path).name)
+    for smoke in (False, True):
+        assert [c.to_dict() for c in expand(load_spec(str(copy)), smoke)] == [c.to_dict() for c in expand(spec, smoke)]
+
+
+IML_ONLY = GOOD.replace('methods = ["IML", "INL"]', 'methods = ["IML", "IML-RO"]')
+
+
+def test_k_b_may_be_left_out_when_no_method_uses_it_and_iml_still_records_1(tmp_path: Path) -> None:
+    without = load_spec(str(write(tmp_path, IML_ONLY.replace("k_b = [0.1, 0.5]\n", ""), "iml.toml")))
+    with_k_b = load_spec(str(write(tmp_path, IML_ONLY, "iml_k_b.toml")))
+    for smoke in (False, True):
+        mine, theirs = expand(without, smoke), expand(with_k_b, smoke)
+        assert [c.to_dict() | {"figure": ""} for c in mine] == [c.to_dict() | {"figure": ""} for c in theirs]
+        assert {c.k_b for c in mine} == {1.0} and len(mine) == 2 * (without.smoke.seeds if smoke else 2)
+
+
+QUICK = GOOD.replace("steps = 40960", "steps = 4096").replace('methods = ["IML", "INL"]', 'methods = ["INL"]') \
+    .replace("k_b = [0.1, 0.5]", "k_b = [0.5]").replace("[smoke]\nsteps = 2048", "[smoke]\nsteps = 1024")
+
+
+def test_full_steps_below_one_update_are_refused_only_when_the_full_runs_are_asked_for(
+        tmp_path: Path, repro) -> None:
+    """A quick spec (4096 steps, less than the paper's 20,480-step update) loads and its --smoke run
+    trains; `repro run` without --smoke refuses it as before, with the file, key and what is allowed."""
+    path = write(tmp_path, QUICK, "quick.toml")
+    spec = load_spec(str(path))
+    assert len(expand(spec, smoke=True)) == 1
+    with pytest.raises(ReproError, match=r"quick.toml: key 'steps' = 4096 is less than one PPO update "
+                                         r"\(buffer_size = 20480\); allowed: >= 20480"):
+        expand(spec)
+    results = tmp_path / "results"
+    full = repro("run", str(path), "--jobs", "1", results=results)
+    assert full.returncode == 2 and "Traceback" not in full.stderr, full.stderr
+    assert full.stderr.strip() == (f"repro: error: {path}: key 'steps' = 4096 is less than one PPO update "
+                                   "(buffer_size = 20480); allowed: >= 20480")
+    assert not results.exists(), "nothing ran"
+    smoke = repro("run", str(path), "--smoke", "--jobs", "1", results=results)
+    assert smoke.returncode == 0, smoke.stderr
+    (run,) = (results / "quick").iterdir()
+    assert run.name.startswith("INL_kb0.5_biped_walk_s0_smoke-") and (run / "curve.csv").is_file()
+
+
+def test_a_variant_below_one_update_is_refused_with_its_table_named(tmp_path: Path) -> None:
+    text = GOOD.replace("[plot]", "[variants.huge]\nbuffer_size = 81920\n\n[plot]")
+    spec = load_spec(str(write(tmp_path, text)))
+    assert expand(spec, smoke=True)
+    with pytest.raises(ReproError, match=r"myfig.toml: \[variants.huge\]: key 'steps' = 40960 is less than one PPO "
+                                         r"update \(buffer_size = 81920\)"):
+        expand(spec)
