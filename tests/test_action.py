@@ -59,3 +59,36 @@ def test_k_b_outside_0_2_is_refused(bad):
 def test_unknown_method_suggests_the_closest():
     with pytest.raises(ReproError, match="did you mean 'INL-RO'"):
         get_method("INL_RO")
+
+
+def test_an_iml_action_origin_at_the_reset_pose_adds_the_poses_action() -> None:
+    """a = sat(a_pose + a_fb): the untrained (zero) actor holds the pose; Eq. (8) maps it back."""
+    m = get_method("IML")
+    origin = np.array([-0.4, 0.5])  # Eq. (3): the actions of 0 deg in -90..210 and 15 deg in -30..30
+    iml = ActionPath(m, feedback_gain(m, 1.0, 2), LOW, HIGH, origin)
+    a, theta = iml.step(np.zeros(2), np.array([0.9, 0.9]))  # the feedforward plays no part
+    assert np.allclose(a, origin) and np.allclose(np.degrees(theta), [0.0, 15.0])
+    a, _ = iml.step(np.array([1.0, 1.0]), np.zeros(2))
+    assert np.allclose(a, [-0.4 + 0.19, 0.5 + 0.19])  # a_fb = 0.9 * 0.1 + 0.1 * 1
+    a, _ = iml.step(np.full(2, 1.0), np.zeros(2))
+    assert a[1] == pytest.approx(0.5 + 0.271)
+
+
+def test_the_reset_pose_origin_keeps_an_untrained_iml_robot_standing() -> None:
+    """Physics: zero actions from the reset stand 1000 steps with the origin at the pose; the
+    literal range-middle origin crouches the biped over in a dozen steps."""
+    from repro.env import InstructionEnv
+
+    lengths = {}
+    for origin in ("range_middle", "reset_pose"):
+        env = InstructionEnv("biped_stepping", method="IML", action_origin=origin)
+        env.reset(seed=0)
+        for step in range(1, 1001):
+            _, _, terminated, truncated, _ = env.step(np.zeros(12))
+            if terminated or truncated:
+                break
+        env.close()
+        lengths[origin] = (step, terminated)
+    assert lengths == {"range_middle": (12, True), "reset_pose": (1000, False)}
+    with pytest.raises(ReproError, match="action_origin 'reset_pose' is for IML and IML-RO"):
+        InstructionEnv("biped_stepping", method="INL", action_origin="reset_pose")

@@ -34,7 +34,8 @@ def test_table_one_rows_sum_their_terms():
     assert total == pytest.approx((1.2 - 0.1) + 1.0 - 0.35 - 0.6)
     total, _ = load_mix("hop_pronk")(X)
     assert total == pytest.approx(1.0 - 0.35 + 0.4)
-    assert mix_names() == ["hop_pronk", "jump", "stepping", "walk"]
+    assert mix_names() == ["hop_pronk", "jump", "stepping", "stepping_no_yaw", "walk", "walk_fall_penalty",
+                           "walk_no_yaw", "walk_only_positive", "walk_yaw_heading", "walk_yaw_rate"]
 
 
 def test_no_alive_reward_on_the_falling_step():
@@ -45,3 +46,35 @@ def test_no_alive_reward_on_the_falling_step():
 def test_unknown_mix():
     with pytest.raises(ReproError, match="did you mean 'walk'"):
         load_mix("wlak")
+
+
+def test_the_fidelity_terms_and_only_positive_against_hand_computed_values() -> None:
+    turning = RewardInputs(theta_deg=X.theta_deg, theta_ref_deg=X.theta_ref_deg, rpy_deg=np.array([1.0, -2.0, 30.0]),
+                           v_heading=np.array([-0.5, 0.0, 0.0]), sync_pairs=X.sync_pairs, fallen=True,
+                           yaw_rate=-0.4, yaw_from_heading_deg=-6.0)
+    total, terms = load_mix("walk_yaw_heading")(turning)
+    assert terms["r_balance_pitch_roll"] == pytest.approx(-0.1 * 3.0)  # the 30 deg of yaw left out
+    assert terms["r_yaw_heading"] == pytest.approx(-0.6)
+    assert total == pytest.approx(0.0 - 0.3 - 0.6 - 0.5)  # alive is 0 on the step that falls
+    _, terms = load_mix("walk_yaw_rate")(turning)
+    assert terms["r_yaw_rate"] == pytest.approx(-0.4)
+    total, terms = load_mix("walk_fall_penalty")(turning)
+    assert terms["r_fall"] == -1.0 and total == pytest.approx(-0.1 * 33.0 - 0.5 - 50.0)
+    assert load_mix("walk_fall_penalty")(X)[1]["r_fall"] == 0.0
+    total, terms = load_mix("walk_only_positive")(turning)
+    assert total == 0.0 and terms["r_balance"] == pytest.approx(-3.3), "the total is clipped, each term is kept"
+    assert load_mix("walk_only_positive")(X)[0] == pytest.approx(load_mix("walk")(X)[0])  # positive: unchanged
+
+
+def test_only_positive_must_be_a_boolean(tmp_path, monkeypatch) -> None:
+    from repro import rewards
+
+    path = tmp_path / "rewards.toml"
+    path.write_text("[clipped]\nalive = 1.0\nonly_positive = 1\n")
+    monkeypatch.setattr(rewards, "REWARDS_FILE", path)
+    rewards._mixes.cache_clear()
+    try:
+        with pytest.raises(ReproError, match=r"\[clipped\]: key 'only_positive' = 1; allowed: true or false"):
+            load_mix("clipped")
+    finally:
+        rewards._mixes.cache_clear()
