@@ -69,9 +69,9 @@ def test_an_iml_action_origin_at_the_reset_pose_adds_the_poses_action() -> None:
     a, theta = iml.step(np.zeros(2), np.array([0.9, 0.9]))  # the feedforward plays no part
     assert np.allclose(a, origin) and np.allclose(np.degrees(theta), [0.0, 15.0])
     a, _ = iml.step(np.array([1.0, 1.0]), np.zeros(2))
-    assert np.allclose(a, [-0.4 + 0.19, 0.5 + 0.19])  # a_fb = 0.9 * 0.1 + 0.1 * 1
+    assert np.allclose(a, [-0.4 + 0.1, 0.5 + 0.1])  # a_fb = 0.9 * 0 + 0.1 * 1
     a, _ = iml.step(np.full(2, 1.0), np.zeros(2))
-    assert a[1] == pytest.approx(0.5 + 0.271)
+    assert a[1] == pytest.approx(0.5 + 0.19)  # a_fb = 0.9 * 0.1 + 0.1 * 1
 
 
 def test_the_reset_pose_origin_keeps_an_untrained_iml_robot_standing() -> None:
