@@ -179,7 +179,7 @@ def evaluate_runs(configs: list[RunConfig], jobs: int) -> Iterator[tuple[RunConf
         for config in configs:
             yield config, evaluate_run(config)
         return
-    from repro.launch import single_torch_thread
+    from repro.worker import single_torch_thread
 
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:  # spawn-context workers start on submit, inheriting the ignored SIGINT

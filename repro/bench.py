@@ -36,7 +36,7 @@ import numpy as np
 
 from repro import paths
 from repro.cache import atomic_write_text, csv_text, library_versions, read_curve
-from repro.launch import git_state, single_torch_thread
+from repro.worker import git_state, single_torch_thread
 from repro.spec import PPO_CHOICES, load_ppo_defaults
 
 ROBOT_FIGURES = {"a1": "fig6", "biped": "fig5"}  # the stepping figures: INL run of each robot

@@ -34,7 +34,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from repro import paths
 from repro.cache import atomic_write_json, atomic_write_text, csv_text, run_key
 from repro.errors import ReproError
-from repro.launch import meta_base, single_torch_thread
+from repro.worker import meta_base, single_torch_thread
 from repro.spec import RunConfig, expand, load_spec
 from repro.train import InstructionPPO, build_model, make_env
 

@@ -34,7 +34,7 @@ from repro.cache import (
     atomic_write_bytes, atomic_write_json, key_ingredients, read_json, run_lock, run_state,
 )
 from repro.errors import ReproError
-from repro.launch import LOG_FILE, _cpu_model, _init_worker, _now, _on_sigint, settle, train_one
+from repro.worker import LOG_FILE, RunRequest, cpu_model, init_worker, now, on_sigint, settle, train_one
 from repro.spec import RunConfig
 
 try:
@@ -92,8 +92,8 @@ def _train_task(config_dict: dict[str, Any], folder_name: str, shipped: dict[str
     and train_one may point this process's stdout/stderr at the run's log. No retries: a retry
     would restart from the checkpoint first shipped, while a rerun resumes from the last one.
     """
-    _init_worker()
-    signal.signal(signal.SIGINT, _on_sigint)  # the stop from the driver arrives as a simulated SIGINT
+    init_worker()
+    signal.signal(signal.SIGINT, on_sigint)  # the stop from the driver arrives as a simulated SIGINT
     config = RunConfig.from_dict(config_dict)
     host = socket.gethostname()
     mine = key_ingredients(config)
@@ -103,7 +103,7 @@ def _train_task(config_dict: dict[str, Any], folder_name: str, shipped: dict[str
                    "message": f"worker {host} has other {differ} than the driver, so its results would belong "
                               "to another run key; install the same checkout and libraries on every node"}
         return {"outcome": outcome, "files": {}}
-    base = {**meta_base, "backend": "ray", "driver": meta_base["hostname"], "hostname": host, "cpu": _cpu_model(),
+    base = {**meta_base, "backend": "ray", "driver": meta_base["hostname"], "hostname": host, "cpu": cpu_model(),
             "cpu_count": os.cpu_count()}
     _remove_leftovers()
     with tempfile.TemporaryDirectory(prefix=f"{TMP_PREFIX}{os.getpid()}-") as tmp:
@@ -151,7 +151,7 @@ def _report_loop(run: Path, inbox: Any, done: threading.Event) -> None:
             return
         if stopping and not interrupted:
             interrupted = True
-            _thread.interrupt_main()  # runs _on_sigint in the training thread, as Ctrl-C does locally
+            _thread.interrupt_main()  # runs worker.on_sigint in the training thread, as Ctrl-C does locally
 
 
 def _if_changed(path: Path, name: str, sent: dict[str, bytes | None]) -> bytes | None:
@@ -261,10 +261,9 @@ class RayBackend:
         if callable(self._sigint):
             self._sigint(signum, frame)
 
-    def submit(self, fn: Callable[..., dict[str, Any]], *args: Any) -> Future:
-        """`fn` is the local worker (launch.train_one); its arguments say which run, which this
-        backend trains through `_train_task` instead, from a thread that drives the run."""
-        config_dict, folder, meta_base, force = args
+    def submit(self, request: RunRequest) -> Future:
+        """Train the run through `_train_task` on a worker, from a thread that drives it here."""
+        config_dict, folder, meta_base, force = request.config, request.folder, request.meta_base, request.force
         if self._inbox is None:
             self._connect()
         future: Future = Future()
@@ -343,7 +342,7 @@ class RayBackend:
         except (OSError, ValueError):
             meta = None
         if isinstance(meta, dict) and meta.get("status") == "running":
-            atomic_write_json(run / META_FILE, {**meta, "status": "failed", "end": _now(), "error": error})
+            atomic_write_json(run / META_FILE, {**meta, "status": "failed", "end": now(), "error": error})
         kept = f"its checkpoint at {state.steps:,} steps is in {run}" if state.steps else "no checkpoint reached the driver"
         return {"status": "failed", "message": f"{error}; {kept}; rerun to resume"}
 

@@ -95,7 +95,7 @@ def summary(replays: list[Replay]) -> list[str]:
 
 def write(spec: Spec, replays: list[Replay], smoke: bool, noise: bool) -> Path:
     """results/replays/<figure>[_smoke][_noise].csv, one row per episode, and its .json."""
-    from repro.launch import meta_base
+    from repro.worker import meta_base
 
     name = f"{spec.figure}{'_smoke' if smoke else ''}{'_noise' if noise else ''}"
     out = paths.results_dir() / "replays" / f"{name}.csv"

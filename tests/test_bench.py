@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from repro.launch import git_state
+from repro.worker import git_state
 from repro.spec import load_ppo_defaults
 
 

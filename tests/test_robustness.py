@@ -21,7 +21,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from repro import cli, launch, paths
+from repro import cli, paths, worker
 from repro.cache import (
     CKPT_DIR, CKPT_STATE, CURVE_FILE, META_FILE, POLICY_FILE, atomic_write_json, lock_holder, read_curve, read_json,
     roll_back, run_dir, run_state,
@@ -620,7 +620,7 @@ def worker_here(monkeypatch: pytest.MonkeyPatch) -> dict:
     the test's own are put back afterwards."""
     saved = os.dup(1), os.dup(2)
     state = {"in_run": False, "interrupted": False}
-    monkeypatch.setattr(launch, "_worker", state)
+    monkeypatch.setattr(worker, "_worker", state)
     yield state
     for fd, copy in zip((1, 2), saved):
         os.dup2(copy, fd)
@@ -638,8 +638,8 @@ def test_ctrl_c_while_a_run_is_set_up_stops_it_before_training(tmp_path: Path, w
         worker_here["interrupted"] = True  # what _on_sigint does outside a run
         return []
 
-    monkeypatch.setattr(launch, "roll_back", ctrl_c_now)
-    outcome = launch.train_one(config.to_dict(), str(folder), {}, False)
+    monkeypatch.setattr(worker, "roll_back", ctrl_c_now)
+    outcome = worker.train_one(config.to_dict(), str(folder), {}, False)
     assert (outcome["status"], outcome["message"]) == ("interrupted", "stopped at 0 steps")
     assert read_json(folder / META_FILE)["status"] == "interrupted"
     assert not (folder / CURVE_FILE).exists(), "nothing trained"
@@ -748,7 +748,7 @@ def test_a_diverged_training_is_recorded_as_diverged_with_its_step_and_cause(
         next(self.policy.parameters()).data.fill_(math.nan)
 
     monkeypatch.setattr(InstructionPPO, "train", diverging_update)
-    outcome = launch.train_one(config.to_dict(), str(folder), {}, False)
+    outcome = worker.train_one(config.to_dict(), str(folder), {}, False)
     message = f"training diverged at {BUFFER:,} steps: non-finite values in network parameter 'log_std'"
     assert (outcome["status"], outcome["message"]) == ("diverged", message)
     meta = read_json(folder / META_FILE)

@@ -1,0 +1,241 @@
+"""The worker side of a launch: one run trained in this process under its lock, recorded in meta.json.
+
+Shared by every backend (local processes, Ray tasks): the process set-up (one torch thread, Ctrl-C
+and SIGTERM handling, a watchdog for a dead launcher), the run's attempt (settle what a crash left,
+train, record complete / diverged / failed / interrupted), and the facts about this machine and
+checkout that every run's meta.json records.
+"""
+
+import os
+import platform
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import traceback
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from repro import paths
+from repro.cache import (
+    CKPT_DIR, CONFIG_FILE, CURVE_FILE, FINISHED, META_FILE, POLICY_FILE, PROGRESS_FILE, RunBusy, atomic_write_json,
+    config_record, library_versions, read_json, roll_back, run_lock, run_state,
+)
+from repro.errors import ReproError, TrainingDiverged
+from repro.spec import RunConfig
+
+LOG_FILE = "worker.log"  # the run's stdout/stderr (library banners, warnings): kept off the live display
+# --force removes these first-to-last: once the policy and meta are gone the run is no longer done,
+# once the checkpoint is gone nothing resumes from the old curve, so a crash midway stays consistent.
+FORCE_ORDER = (POLICY_FILE, META_FILE, CKPT_DIR, CURVE_FILE, PROGRESS_FILE, "tb", CONFIG_FILE, LOG_FILE)
+
+_worker = {"in_run": False, "interrupted": False}
+worker_idle = threading.Event()  # set while no train_one call is under way
+worker_idle.set()
+LAUNCHER_POLL_S = 1.0
+ORPHAN_GRACE_S = 120.0  # for an orphaned worker's run to finish its checkpoint and meta.json writes
+
+
+def single_torch_thread() -> None:
+    """One BLAS/torch thread in this process: processes are the parallelism (on 2 cores torch's
+    default threading made small-MLP PPO several times slower)."""
+    os.environ["OMP_NUM_THREADS"] = "1"
+    os.environ["MKL_NUM_THREADS"] = "1"
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def init_worker() -> None:
+    """One BLAS/torch thread per run (runs are the parallelism); Ctrl-C and SIGTERM handled by
+    on_sigint; a watchdog stops the worker when its launcher dies."""
+    single_torch_thread()
+    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:  # nohup-style launches stay immune
+        signal.signal(signal.SIGINT, on_sigint)
+    signal.signal(signal.SIGTERM, on_sigint)
+    threading.Thread(target=_exit_with_launcher, args=(os.getppid(),), daemon=True).start()
+
+
+def _exit_with_launcher(launcher: int) -> None:
+    """A launcher killed with kill -9 forwards no Ctrl-C, and its orphaned worker would train on,
+    then wait for work forever (holding ~1 GB): stop the run as Ctrl-C does, let it record that
+    in meta.json, and exit."""
+    while os.getppid() == launcher:
+        time.sleep(LAUNCHER_POLL_S)
+    os.kill(os.getpid(), signal.SIGTERM)
+    worker_idle.wait(ORPHAN_GRACE_S)
+    os._exit(130)
+
+
+def on_sigint(signum: int, frame: Any) -> None:
+    """Interrupt training once; a second Ctrl-C (or the parent's forwarded one) must not cut the
+    meta.json write that records the interruption, and a run not yet started just doesn't start."""
+    if _worker["interrupted"]:
+        return
+    _worker["interrupted"] = True
+    if _worker["in_run"]:
+        raise KeyboardInterrupt
+
+
+@dataclass(frozen=True)
+class RunRequest:
+    """What a backend is asked to train: one run's config, its folder, the launch's metadata, --force."""
+
+    config: dict[str, Any]
+    folder: str
+    meta_base: dict[str, Any]
+    force: bool
+
+
+def train_request(request: RunRequest) -> dict[str, Any]:
+    return train_one(request.config, request.folder, request.meta_base, request.force)
+
+
+def train_one(config_dict: dict[str, Any], folder: str, meta_base: dict[str, Any], force: bool) -> dict[str, Any]:
+    """Run one config under its lock; returns an outcome dict (never raises for a failed run)."""
+    config = RunConfig.from_dict(config_dict)
+    run = Path(folder)
+    outcome = {"name": config.name, "figure": config.figure, "folder": folder}
+    if _worker["interrupted"]:
+        return {**outcome, "status": "interrupted", "message": "not started"}
+    worker_idle.clear()
+    try:
+        with run_lock(run):
+            verdict, rolled_back, resumes_at = settle(run, force)
+            if verdict is not None:
+                return {**outcome, **verdict}
+            return _attempt(config, run, meta_base, outcome, resumes_at, rolled_back)
+    except RunBusy as exc:
+        return {**outcome, "status": "busy", "message": str(exc)}
+    finally:
+        worker_idle.set()
+
+
+def settle(run: Path, force: bool) -> tuple[dict[str, str] | None, list[str], int]:
+    """Under the run's lock, before training: undo what a crash left (or clear it for --force).
+
+    Returns (an outcome if the run must not train now, what was rolled back, the step it resumes
+    at); every backend calls this, so local and Ray runs treat a folder alike.
+    """
+    rolled_back = [] if force else roll_back(run)  # a crash's leftovers, undone first
+    state = run_state(run)
+    if force:
+        _clear(run)
+        return None, rolled_back, 0
+    if state.state in FINISHED:
+        return {"status": "cache hit", "message": "finished elsewhere meanwhile"}, rolled_back, 0
+    if state.state == "corrupt":
+        return {"status": "failed", "message": f"{state.describe()}; rerun with --force"}, rolled_back, 0
+    return None, rolled_back, state.resumes_at
+
+
+def _clear(run: Path) -> None:
+    for name in FORCE_ORDER:
+        path = run / name
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink(missing_ok=True)
+
+
+def _attempt(config: RunConfig, run: Path, meta_base: dict, outcome: dict, resumed_from: int,
+             rolled_back: list[str]) -> dict[str, Any]:
+    """Train with meta.json saying running, then complete / failed / interrupted; what roll_back
+    undid before this attempt is recorded in meta.json and leads every message."""
+    rolled_back = [*meta_base.get("rolled_back", []), *rolled_back]  # a Ray driver's (in the real folder), then ours
+    atomic_write_json(run / CONFIG_FILE, config_record(config))
+    previous = _previous_attempts(run)
+    meta = {**meta_base, "status": "running", "pid": os.getpid(), "start": now(), "resumed_from_steps": resumed_from,
+            "rolled_back": rolled_back, "previous_attempts": previous}
+    said = f"rolled back {'; '.join(rolled_back)}; " if rolled_back else ""
+    atomic_write_json(run / META_FILE, meta)
+    started = time.monotonic()
+    log = os.open(run / LOG_FILE, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+    os.dup2(log, 1)  # this process serves this one run, so its output can simply go with the run
+    os.dup2(log, 2)
+    os.close(log)
+    try:
+        _worker["in_run"] = True
+        if _worker["interrupted"]:  # Ctrl-C came while this attempt was set up: it must not train to the end
+            raise KeyboardInterrupt
+        from repro.train import train
+
+        note = train(config, run)
+    except KeyboardInterrupt:
+        _worker["in_run"] = False
+        atomic_write_json(run / META_FILE, {**meta, "status": "interrupted", "end": now()})
+        return {**outcome, "status": "interrupted", "message": f"{said}stopped at {run_state(run).steps:,} steps"}
+    except TrainingDiverged as exc:  # an outcome, kept like a finished run (only --force retrains it)
+        _worker["in_run"] = False
+        atomic_write_json(run / META_FILE, {**meta, "status": "diverged", "end": now(), "error": str(exc),
+                                            "diverged": {"steps": exc.steps, "cause": exc.cause}})
+        return {**outcome, "status": "diverged", "message": f"{said}{exc}"}
+    except Exception as exc:  # a failed run is reported and recorded, and must not stop the others
+        _worker["in_run"] = False
+        first_line = next(iter(str(exc).strip().splitlines()), "")  # torch errors go on with whole tensors
+        message = (first_line if isinstance(exc, ReproError)
+                   else f"{type(exc).__name__}: {first_line} (a bug; see {run / META_FILE})")
+        atomic_write_json(run / META_FILE, {**meta, "status": "failed", "end": now(), "error": message,
+                                            "traceback": traceback.format_exc()})
+        return {**outcome, "status": "failed", "message": f"{said}{message}"}
+    _worker["in_run"] = False
+    atomic_write_json(run / META_FILE, {**meta, "status": "complete", "end": now()})
+    return {**outcome, "status": "trained", "message": f"{said}{note}; {config.steps:,} steps",
+            "seconds": time.monotonic() - started}
+
+
+def _previous_attempts(run: Path) -> list[dict[str, Any]]:
+    """Earlier attempts of a resumed run, so meta.json keeps the whole history of its curve."""
+    try:
+        old = read_json(run / META_FILE)
+    except (OSError, ValueError):
+        return []
+    if not isinstance(old, dict):
+        return []
+    summary = {k: old.get(k) for k in ("status", "start", "end", "error", "command", "git_commit", "hostname")}
+    history = old.get("previous_attempts")
+    return (history if isinstance(history, list) else []) + [summary]
+
+
+def now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def meta_base() -> dict[str, Any]:
+    """Facts about this launch shared by all its runs' meta.json."""
+    commit, dirty = git_state()
+    return {
+        "git_commit": commit, "git_dirty": dirty, "versions": library_versions(),
+        "command": sys.argv, "hostname": socket.gethostname(), "cpu": cpu_model(), "cpu_count": os.cpu_count(),
+        "python": platform.python_version(),
+    }
+
+
+def git_state() -> tuple[str | None, bool | None]:
+    """HEAD and whether the tree differs from it; read-only (--no-optional-locks: others share the tree)."""
+    def git(*args: str) -> str | None:
+        try:
+            done = subprocess.run(["git", "--no-optional-locks", *args], cwd=paths.ROOT, capture_output=True,
+                                  text=True, timeout=10)
+        except (OSError, subprocess.TimeoutExpired):
+            return None
+        return done.stdout if done.returncode == 0 else None
+
+    commit = git("rev-parse", "HEAD")
+    status = git("status", "--porcelain", "--untracked-files=no")
+    return (commit.strip() if commit else None), (bool(status.strip()) if status is not None else None)
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
