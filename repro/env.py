@@ -6,7 +6,10 @@ velocities (rad/s) = 34 values; the "-RO" methods append theta_ref (rad) (Eq. 5)
 Action: the actor output a_nn in [-1, 1]^12 (clipped). Episodes start at rest in the gait's first
 reference pose (the zero pose for most gaits; the bound's crouch), feet on the ground;
 they terminate when |pitch| or |roll| exceeds 10 deg (or on a numerical blow-up, flagged in
-info["failure"]) and truncate at 1000 steps.
+info["failure"]) and truncate at 1000 steps: the env's own `max_steps`, or, for the registered ids
+(`gymnasium.make("repro/A1-v0")`, made with max_steps=None), Gymnasium's TimeLimit, alone.
+Rendering (render_mode "rgb_array": a camera following the robot; "human": PyBullet's GUI) costs
+nothing unless asked for: training makes its envs without a render_mode.
 """
 
 from typing import Any
@@ -15,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 import pybullet as p
 
+from repro import MAX_EPISODE_STEPS
 from repro.action import ACTION_ORIGINS, ActionPath, feedback_gain, get_method
 from repro.errors import ReproError
 from repro.feedforward import angle_to_action, load_gait
@@ -23,7 +27,6 @@ from repro.robots import CONTROL_DT_S, load_robot
 from repro.sim import Simulation
 
 FALL_DEG = 10.0
-MAX_EPISODE_STEPS = 1000
 # Beyond these the simulation has blown up; no gait of either robot comes near them.
 MAX_JOINT_SPEED_RAD_S = 100.0
 MAX_BASE_SPEED_M_S = 20.0
@@ -44,7 +47,7 @@ def heading_frame(vector_world: np.ndarray, yaw: float) -> np.ndarray:
 class InstructionEnv(gym.Env):
     """a = a_ff + k_b a_fb on a PyBullet legged robot (or a = a_fb for imitation learning)."""
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": round(1.0 / CONTROL_DT_S)}  # 100 Hz control
 
     def __init__(
         self,
@@ -55,10 +58,15 @@ class InstructionEnv(gym.Env):
         period_scale: float = 1.0,
         amplitude_scale: float = 1.0,
         fixed_base: bool = False,
-        max_steps: int = MAX_EPISODE_STEPS,
+        max_steps: int | None = MAX_EPISODE_STEPS,
         robot: str | None = None,
         action_origin: str = "range_middle",
+        render_mode: str | None = None,
     ) -> None:
+        """max_steps None: no step limit of its own (a TimeLimit wrapper truncates, as for the registered ids)."""
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ReproError(f"render_mode {render_mode!r}; allowed: {', '.join(self.metadata['render_modes'])} (or None)")
+        self.render_mode = render_mode
         self.gait = load_gait(gait)
         if robot is not None and robot != self.gait.robot:
             raise ReproError(f"gait '{gait}' is for robot '{self.gait.robot}', not '{robot}'")
@@ -76,7 +84,8 @@ class InstructionEnv(gym.Env):
             k_b_joint = k_b_joint * self.gait.feedback_weights
         # theta_ref of every step of an episode, computed once: each step needs it twice (its own
         # feedforward, the next observation's), ~10 % of a training step when evaluated each time
-        self._reference_table = self.gait.reference(np.arange(max_steps + 1) * CONTROL_DT_S, period_scale, amplitude_scale)
+        table_steps = MAX_EPISODE_STEPS if max_steps is None else max_steps
+        self._reference_table = self.gait.reference(np.arange(table_steps + 1) * CONTROL_DT_S, period_scale, amplitude_scale)
         self.actions = ActionPath(self.method, k_b_joint, self.robot.lower_rad, self.robot.upper_rad,
                                   self._action_origin(action_origin))
         self._heading_deg = 0.0
@@ -85,6 +94,7 @@ class InstructionEnv(gym.Env):
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_size,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)
         self.steps = 0
+        self._viewer: Any = None  # a Camera or a GuiMirror (repro.camera), made at the first render
 
     def _action_origin(self, action_origin: str) -> np.ndarray | None:
         if action_origin not in ACTION_ORIGINS:
@@ -132,6 +142,8 @@ class InstructionEnv(gym.Env):
         self.actions.reset()
         self.steps = 0
         self._heading_deg = 0.0
+        if self.render_mode == "human":
+            self.render()
         return self._observe(self._reference(0))
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -162,7 +174,9 @@ class InstructionEnv(gym.Env):
             reward = 0.0
         info.update(terms, a_ff=a_ff, a_fb=self.actions.a_fb.copy(), a=a, theta_cmd=theta_cmd,
                     torque=self.sim.torque.copy(), failure=failure)
-        truncated = not fallen and self.steps >= self.max_steps
+        truncated = not fallen and self.max_steps is not None and self.steps >= self.max_steps
+        if self.render_mode == "human":
+            self.render()
         return obs, float(reward), fallen, truncated, info
 
     @staticmethod
@@ -176,16 +190,33 @@ class InstructionEnv(gym.Env):
             return f"base speed beyond {MAX_BASE_SPEED_M_S} m/s"
         return None
 
+    def render(self) -> np.ndarray | None:
+        """rgb_array: the current frame (H x W x 3 uint8) of a camera following the robot; human:
+        PyBullet's GUI shows the robot (updated on every step too); no render_mode: nothing."""
+        if self.render_mode is None:
+            return None
+        from repro import camera  # local: an env that never renders loads no camera code
+
+        if self._viewer is None:
+            self._viewer = camera.Camera(self.sim) if self.render_mode == "rgb_array" else camera.GuiMirror(self.sim)
+        if self.render_mode == "rgb_array":
+            return self._viewer.frame()
+        self._viewer.show()
+        return None
+
     def close(self) -> None:
+        if self._viewer is not None and hasattr(self._viewer, "close"):
+            self._viewer.close()
         self.sim.close()
 
 
-def _make_for(robot: str):
-    def make(gait: str | None = None, **kwargs: Any) -> InstructionEnv:
-        return InstructionEnv(gait=gait or f"{robot}_stepping", robot=robot, **kwargs)
+def make_a1(gait: str | None = None, max_steps: int | None = None, **kwargs: Any) -> InstructionEnv:
+    """Entry point of repro/A1-v0 (registered in repro/__init__.py; default gait a1_stepping):
+    InstructionEnv's keywords. Its episodes end by the TimeLimit of the registered max_episode_steps
+    alone, so `gymnasium.make(..., max_episode_steps=N)` sets their length; max_steps adds the env's own."""
+    return InstructionEnv(gait=gait or "a1_stepping", robot="a1", max_steps=max_steps, **kwargs)
 
-    return make
 
-
-gym.register("repro/A1-v0", entry_point=_make_for("a1"))
-gym.register("repro/Biped-v0", entry_point=_make_for("biped"))
+def make_biped(gait: str | None = None, max_steps: int | None = None, **kwargs: Any) -> InstructionEnv:
+    """Entry point of repro/Biped-v0 (default gait biped_stepping), as make_a1."""
+    return InstructionEnv(gait=gait or "biped_stepping", robot="biped", max_steps=max_steps, **kwargs)

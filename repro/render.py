@@ -1,9 +1,11 @@
 """Pictures of a gait on the ground: a filmstrip PNG like the paper's Figs. 10/11, optionally a GIF/MP4.
 
-Side view from PyBullet's TinyRenderer in DIRECT mode (no display needed; ~40 ms a frame, so never
-on the training path). Without a policy the robot plays the feedforward alone (k_b = 0); with a
-policy.zip it plays the PPO policy's deterministic actions with the method and k_b of the run's
-config.json (INL, k_b 0.5 if there is none). The filmstrip starts after the gait has settled (the
+Side view from the camera the env's rgb_array mode uses (repro.camera: PyBullet's TinyRenderer in
+DIRECT mode, no display needed; ~40 ms a frame, so never on the training path). Files go to
+paper_figures/ (REPRO_FIGURES) unless `out` says where, never to the current directory.
+Without a policy the robot plays the feedforward alone (k_b = 0); with a policy.zip it plays the
+PPO policy's deterministic actions with the method and k_b of the run's config.json (INL, k_b 0.5
+if there is none). The filmstrip starts after the gait has settled (the
 same settle as the hung-robot checks) and spans one cycle; the animation covers the whole run.
 """
 
@@ -12,9 +14,10 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
-import pybullet as p
 from PIL import Image, ImageDraw
 
+from repro import paths
+from repro.camera import FRAME_H, FRAME_W, Camera
 from repro.env import InstructionEnv
 from repro.errors import ReproError
 from repro.feedforward import load_gait
@@ -22,7 +25,6 @@ from repro.gait_plot import settle_s
 from repro.policy import load_policy, run_settings
 from repro.robots import CONTROL_DT_S
 
-FRAME_W, FRAME_H = 320, 240
 LABEL_PX = 18  # a caption band above each filmstrip frame, so captions never touch the picture
 FILMSTRIP_FRAMES = 8
 ANIMATION_EVERY = 4  # control steps per animation frame: 25 frames per second of simulated time
@@ -42,29 +44,6 @@ def _ffmpeg() -> str:
             raise ReproError("animation 'mp4' needs ffmpeg: `pip install imageio-ffmpeg` (or install ffmpeg), "
                              "or use animation 'gif'") from None
         return exe
-
-
-class _Camera:
-    """Side view following the base along the ground; sized to the robot's standing height."""
-
-    def __init__(self, env: InstructionEnv) -> None:
-        self.client, self.robot_id = env.sim.client, env.sim.robot_id
-        height = env.robot.stand_base_height_m
-        self.distance = 1.2 * height + 0.5  # fits the 0.6 m long A1 and the 1.45 m tall biped
-        self.target_z = 0.6 * height
-        self.projection = p.computeProjectionMatrixFOV(60.0, FRAME_W / FRAME_H, 0.05, 20.0, physicsClientId=self.client)
-
-    def frame(self) -> np.ndarray:
-        (x, y, _), _ = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self.client)
-        view = p.computeViewMatrixFromYawPitchRoll(
-            [x, y, self.target_z], self.distance, yaw=0.0, pitch=-8.0, roll=0.0, upAxisIndex=2,
-            physicsClientId=self.client,
-        )
-        _, _, rgba, _, _ = p.getCameraImage(
-            FRAME_W, FRAME_H, view, self.projection, renderer=p.ER_TINY_RENDERER, shadow=0,
-            physicsClientId=self.client,
-        )
-        return np.reshape(np.asarray(rgba, dtype=np.uint8), (FRAME_H, FRAME_W, 4))[:, :, :3]
 
 
 def _filmstrip(frames: list[np.ndarray], captions: list[str], out: Path) -> Path:
@@ -98,7 +77,9 @@ def render(gait: str, policy: Path | None = None, out: Path | None = None, anima
     ffmpeg = _ffmpeg() if animation == "mp4" else None  # fail before simulating, not after
     gait_spec = load_gait(gait)
     settings = run_settings(gait, policy)
-    out = out or Path.cwd() / f"render_{gait}.png"
+    out = out or paths.figures_dir() / f"render_{gait}.png"
+    if out.suffix == f".{animation}":  # --out x.mp4 names the animation; the filmstrip goes beside it
+        out = out.with_suffix(".png")
     out.parent.mkdir(parents=True, exist_ok=True)
     settle = int(round(settle_s(gait_spec) / CONTROL_DT_S))
     cycle = int(round(gait_spec.period_s / CONTROL_DT_S))
@@ -110,7 +91,7 @@ def render(gait: str, policy: Path | None = None, out: Path | None = None, anima
                          max_steps=n_steps + 1)
     try:
         model = None if policy is None else load_policy(policy, env, settings["method"])
-        camera = _Camera(env)
+        camera = Camera(env.sim)
         obs, _ = env.reset(seed=0)
         zero = np.zeros(env.action_space.shape)
         strip, captions, movie, fell_at = [], [], [], None

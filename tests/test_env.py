@@ -6,7 +6,7 @@ import pybullet as p
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import repro.env  # noqa: F401  (registers the ids)
+import repro  # noqa: F401  (registers the ids)
 from repro.env import InstructionEnv
 from repro.feedforward import action_to_angle, angle_to_action
 
