@@ -316,6 +316,11 @@ def _cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export(args: argparse.Namespace) -> int:
+    print(f"wrote {_lazy('repro.export').export(args.source, args.out)} (load it with torch.jit.load)")
+    return 0
+
+
 # --- parser --------------------------------------------------------------------------------------
 
 def _parser() -> argparse.ArgumentParser:
@@ -427,11 +432,18 @@ def _parser() -> argparse.ArgumentParser:
     p = commands.add_parser("render", help="render a gait, driven by its feedforward or a trained policy")
     p.add_argument("gait", metavar="GAIT")
     p.add_argument("--policy", type=Path, metavar="PATH", help="a policy.zip (default: feedforward only)")
-    p.add_argument("--out", type=Path, metavar="FILE", help="output file")
+    p.add_argument("--out", type=Path, metavar="FILE", help="the filmstrip PNG (default: "
+                   "paper_figures/render_GAIT.png); the animation goes beside it")
     kind = p.add_mutually_exclusive_group()
     kind.add_argument("--gif", action="store_true", help="an animated GIF")
     kind.add_argument("--mp4", action="store_true", help="an MP4 video")
     p.set_defaults(handler=_cmd_render)
+
+    p = commands.add_parser("export", help="a trained policy as a TorchScript actor (observation -> action) "
+                            "that loads with torch alone")
+    p.add_argument("source", type=Path, metavar="RUN_FOLDER_OR_POLICY_ZIP")
+    p.add_argument("--out", type=Path, metavar="FILE", help="output file (default: policy.pt beside the policy.zip)")
+    p.set_defaults(handler=_cmd_export)
     return parser
 
 
