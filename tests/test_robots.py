@@ -74,3 +74,237 @@ def test_each_narrow_biped_gait_is_the_bipeds_on_the_other_robot(gait: str) -> N
     assert (narrow["name"], narrow["robot"]) == (f"narrow_biped_{gait}", "narrow_biped")
     assert {k: v for k, v in narrow.items() if k not in ("name", "robot")} == \
         {k: v for k, v in wide.items() if k not in ("name", "robot")}
+
+
+# --- round_biped and light_biped (hypothesis H4, "our biped is a statue"; docs/fidelity.md) ---------
+# Two more copies of the biped, each changed in one declared way: round_biped's soles are cylinders
+# along the foot's forward axis (a sideways rocker), light_biped has every mass and inertia x 0.15
+# (a Ranger-like 7.86 kg) and, because of it, a shorter physics step. Each test below fails on an
+# edit made to the biped or to one copy only, or on a physics change that moves the measured numbers.
+
+import dataclasses  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pybullet as p  # noqa: E402
+
+from repro.env import InstructionEnv  # noqa: E402
+from repro.robots import CONTROL_DT_S, Robot, load_robot  # noqa: E402
+from repro.sim import Simulation  # noqa: E402
+
+ROUND_RADIUS_M, SOLE_LENGTH_M, SOLE_HEIGHT_M = 0.055, 0.24, 0.04
+LIGHT_SCALE, LIGHT_TARGET_KG = 0.15, 8.0  # Cornell's Ranger: about 5-8.4 kg
+LIGHT_DT_S = 0.0002  # light_biped.toml's physics step (the biped's 0.001 chatters on it)
+
+
+def _floats(text: str) -> list[float]:
+    return [float(v) for v in text.split()]
+
+
+def _shape_inertia_box(mass: float, size: list[float]) -> np.ndarray:
+    l, w, h = size
+    return mass / 12 * np.array([w**2 + h**2, l**2 + h**2, l**2 + w**2])
+
+
+def _inertia(link: ET.Element) -> np.ndarray:
+    element = link.find("inertial/inertia")
+    assert all(float(element.get(k)) == 0.0 for k in ("ixy", "ixz", "iyz"))
+    return np.array([float(element.get(k)) for k in ("ixx", "iyy", "izz")])
+
+
+def _same_but_feet(biped: ET.Element, other: ET.Element) -> list[ET.Element]:
+    """Every element of the robot but the foot links is the biped's; returns the two foot links."""
+    assert [(e.tag, e.get("name")) for e in biped] == [(e.tag, e.get("name")) for e in other]
+    feet = []
+    for a, b in zip(biped, other):
+        if a.tag == "link" and a.get("name") in FEET:
+            feet.append((a, b))
+        else:
+            assert _differences(a, b) == [], f"{a.tag} {a.get('name')} differs"
+    assert len(feet) == 2
+    return feet
+
+
+def test_the_round_feet_urdf_differs_from_the_bipeds_only_in_the_soles() -> None:
+    """Cylinder soles along x: the box's length, width (2 r = 0.11 m) and lowest point, the same
+    1.2 kg, its shape inertia recomputed for the cylinder about its centre, the armature kept."""
+    biped = ET.parse(URDF_DIR / "ranger_max.urdf").getroot()
+    round_ = ET.parse(URDF_DIR / "round_biped.urdf").getroot()
+    assert (biped.get("name"), round_.get("name")) == ("ranger_max", "ranger_max_round_feet")
+    for box_foot, foot in _same_but_feet(biped, round_):
+        mass = float(foot.find("inertial/mass").get("value"))
+        assert mass == float(box_foot.find("inertial/mass").get("value")) == 1.2
+        box = _floats(box_foot.find("collision/geometry/box").get("size"))
+        box_centre = _floats(box_foot.find("collision/origin").get("xyz"))
+        assert box == [SOLE_LENGTH_M, WIDE_SOLE_M, SOLE_HEIGHT_M]
+        for part in ("visual", "collision"):
+            cylinder = foot.find(f"{part}/geometry/cylinder")
+            r, length = float(cylinder.get("radius")), float(cylinder.get("length"))
+            assert (2 * r, length) == pytest.approx((box[1], box[0]))  # the same plan footprint, 0.24 x 0.11 m
+            origin = foot.find(f"{part}/origin")
+            assert _floats(origin.get("rpy")) == pytest.approx([0.0, np.pi / 2, 0.0], abs=1e-6)  # axis along x
+            centre = _floats(origin.get("xyz"))
+            assert centre[:2] == box_centre[:2]
+            assert centre[2] - r == pytest.approx(box_centre[2] - box[2] / 2)  # the sole's lowest point: -0.065 m
+        assert _floats(foot.find("inertial/origin").get("xyz")) == centre  # COM at the cylinder's centre
+        armature = _inertia(box_foot) - _shape_inertia_box(mass, box)
+        assert armature == pytest.approx([0.075, 0.15, 0.075], abs=1e-6)  # ankle pitch 0.15 (y), half on x, z
+        cylinder_inertia = mass * np.array([r**2 / 2, (3 * r**2 + length**2) / 12, (3 * r**2 + length**2) / 12])
+        assert _inertia(foot) == pytest.approx(armature + cylinder_inertia, abs=1e-6)
+        assert foot.find("contact/lateral_friction").get("value") == box_foot.find("contact/lateral_friction").get("value")
+
+
+def test_the_light_urdf_is_the_bipeds_with_every_mass_and_inertia_scaled() -> None:
+    biped = ET.parse(URDF_DIR / "ranger_max.urdf").getroot()
+    light = ET.parse(URDF_DIR / "light_biped.urdf").getroot()
+    differences = _differences(biped, light)
+    assert ("/robot[ranger_max]", "name", "ranger_max", "ranger_max_light") in differences
+    scaled = [d for d in differences if d[0].endswith(("/mass[]", "/inertia[]"))]
+    assert len(scaled) == len(differences) - 1, f"not a mass or inertia: {set(differences) - set(scaled)}"
+    for where, key, old, new in scaled:
+        assert key in ("value", "ixx", "iyy", "izz"), (where, key)
+        assert float(new) == pytest.approx(LIGHT_SCALE * float(old), rel=1e-9), (where, key)
+    masses = [float(m.get("value")) for m in light.iter("mass")]
+    assert len([d for d in scaled if d[1] == "value"]) == len(masses) == 13  # every link's mass scaled
+    total = sum(masses)
+    assert total == pytest.approx(LIGHT_SCALE * 52.4) == pytest.approx(7.86)
+    assert abs(total - LIGHT_TARGET_KG) / LIGHT_TARGET_KG < 0.05
+
+
+def test_pybullet_loads_the_light_bipeds_mass() -> None:
+    sim = Simulation(load_robot("light_biped"))  # free base: a fixed base reports mass 0
+    try:
+        links = range(-1, p.getNumJoints(sim.robot_id, physicsClientId=sim.client))
+        total = sum(p.getDynamicsInfo(sim.robot_id, i, physicsClientId=sim.client)[0] for i in links)
+    finally:
+        sim.close()
+    assert total == pytest.approx(7.86, abs=1e-6)
+
+
+@pytest.mark.parametrize(("robot", "urdf", "also"), [
+    ("round_biped", "round_biped.urdf", set()),
+    ("light_biped", "light_biped.urdf", {"physics_dt_s"}),
+])
+def test_the_round_and_light_tables_are_the_bipeds_but_for_the_declared_keys(robot: str, urdf: str, also: set) -> None:
+    robots = paths.DATA_DIR / "robots"
+    biped, other = _toml(robots / "biped.toml"), _toml(robots / f"{robot}.toml")
+    assert set(biped) == set(other)
+    assert {key for key in biped if biped[key] != other[key]} == {"name", "description", "urdf"} | also
+    assert (other["name"], other["urdf"]) == (robot, urdf)
+    if also:
+        assert (biped["physics_dt_s"], other["physics_dt_s"]) == (0.001, LIGHT_DT_S)
+
+
+@pytest.mark.parametrize("robot", ["round_biped", "light_biped"])
+@pytest.mark.parametrize("gait", ["stand", "stepping", "walk"])
+def test_each_round_and_light_gait_is_the_bipeds_on_the_other_robot(robot: str, gait: str) -> None:
+    """Only the robot, and the hung foot lift the test of the gaits measures (prose: no run key)."""
+    gaits = paths.DATA_DIR / "gaits"
+    biped, other = _toml(gaits / f"biped_{gait}.toml"), _toml(gaits / f"{robot}_{gait}.toml")
+    assert (other["name"], other["robot"]) == (f"{robot}_{gait}", robot)
+    skip = ("name", "robot", "hung_lift_cm")
+    assert {k: v for k, v in other.items() if k not in skip} == {k: v for k, v in biped.items() if k not in skip}
+    if gait == "stand":
+        assert "hung_lift_cm" not in other
+    else:  # measured on the hung robot: 3.88 cm biped and round_biped, 3.85 cm light_biped
+        lift = 3.8 if robot == "light_biped" else 3.9
+        assert biped["hung_lift_cm"] == {"L_foot": 3.9, "R_foot": 3.9}
+        assert other["hung_lift_cm"] == {"L_foot": lift, "R_foot": lift}
+
+
+def _feedforward_episode(gait: str) -> tuple[int, bool, np.ndarray]:
+    """Feedforward alone (zero policy actions), reset seed 0: (steps, fell, [abs(roll), abs(pitch)] deg at the end)."""
+    env = InstructionEnv(gait, method="INL", k_b=0.5)
+    env.reset(seed=0)
+    try:
+        for step in range(1, 1001):
+            _, _, terminated, truncated, info = env.step(np.zeros(12))
+            if terminated or truncated:
+                break
+    finally:
+        env.close()
+    return step, terminated, np.abs(info["rpy_deg"][:2])
+
+
+def test_round_soles_stand_but_the_stepping_feedforward_alone_tips_over_sideways() -> None:
+    """On both line contacts (0.20 m apart) round_biped stands like the biped; on one it cannot push
+    against a roll, and the stepping feedforward alone tips it over by roll at step 81 (measured;
+    narrow_biped 131, biped never)."""
+    step, fell, _ = _feedforward_episode("round_biped_stand")
+    assert (step, fell) == (1000, False)
+    step, fell, (roll, pitch) = _feedforward_episode("round_biped_stepping")
+    assert fell and 60 <= step <= 100, f"fell: {fell} at step {step}"
+    assert roll > 10.0 and pitch < 5.0, f"roll {roll:.1f}, pitch {pitch:.1f} deg"
+
+
+def test_the_light_biped_is_a_statue_too() -> None:
+    """Seven times lighter, same geometry and gains: the stepping feedforward alone still steps for
+    the whole episode (measured: return 1,341, mean |roll| 1.2 deg), like the 52.4 kg biped."""
+    step, fell, (roll, pitch) = _feedforward_episode("light_biped_stepping")
+    assert (step, fell) == (1000, False) and max(roll, pitch) < 10.0
+
+
+# PD tracking of the hung robot as tests/test_pd.py checks it (a 1 Hz (1 - cos) swing of the stepping
+# amplitudes: 20 deg hip and ankle pitch, -40 knee, 10 elsewhere), on a Robot object so that the
+# light biped can be run at the step its table refuses.
+_AMPLITUDE_DEG = {"hip_yaw": 10.0, "hip_roll": 10.0, "hip_pitch": 20.0, "knee": -40.0, "ankle_roll": 10.0, "ankle_pitch": 20.0}
+
+
+def _command(t: float, amplitude: np.ndarray) -> np.ndarray:
+    return amplitude * (1.0 - np.cos(2.0 * np.pi * t)) / 2.0
+
+
+def _pd_run(robot: Robot) -> dict[str, np.ndarray | float]:
+    amplitude = np.radians([next(v for k, v in _AMPLITUDE_DEG.items() if n.endswith(k)) for n in robot.joint_names])
+    rate, q, floor_errors = robot.kp_nm_per_rad / robot.kd_nms_per_rad, np.zeros(robot.n_joints), []
+    sim = Simulation(robot, fixed_base=True)
+    try:
+        mass_matrix = np.array(p.calculateMassMatrix(sim.robot_id, [0.0] * robot.n_joints, physicsClientId=sim.client))
+        errors, speeds, torque = [], [], 0.0
+        for k in range(200):
+            cmd = _command(k * CONTROL_DT_S, amplitude)
+            sim.step(cmd)
+            for _ in range(robot.substeps):  # the ideal massless PD: kp (cmd - q) = kd qdot
+                q = q + robot.physics_dt_s * rate * (cmd - q)
+            target = _command((k + 1) * CONTROL_DT_S, amplitude)
+            state = sim.state()
+            errors.append(state.theta - target)
+            floor_errors.append(q - target)
+            speeds.append(state.theta_dot)
+            torque = max(torque, float(np.abs(sim.torque).max()))
+    finally:
+        sim.close()
+    speeds = np.array(speeds)
+    smooth = np.apply_along_axis(lambda s: np.convolve(s, np.ones(5) / 5, mode="same"), 0, speeds)
+    rms = lambda e: np.sqrt(np.mean(np.square(np.array(e)[25:]), axis=0))  # noqa: E731
+    return {"excess_deg": float(np.degrees(rms(errors) - rms(floor_errors)).max()),
+            "noise": float(np.sqrt(np.mean(np.square((speeds - smooth)[25:-3]), axis=0)).max()),
+            "max_torque": torque, "lambda_min": float(np.linalg.eigvalsh(mass_matrix).min())}
+
+
+def _stable_inertia(robot: Robot) -> float:
+    """The explicit PD is stable while lambda > (2 dt kd + dt^2 kp) / 4 (docs/robots.md)."""
+    dt = robot.physics_dt_s
+    return (2 * dt * robot.kd_nms_per_rad + dt**2 * robot.kp_nm_per_rad) / 4
+
+
+@pytest.mark.parametrize("name", ["round_biped", "light_biped"])
+def test_the_round_and_light_bipeds_track_a_step_on_the_pd_lag_floor(name: str) -> None:
+    """At their tables' physics step both track within 0.3 deg RMS of the ideal PD (measured
+    0.04 deg round_biped, 0.001 light_biped) without chatter (velocity noise < 0.05 rad/s) and far
+    from the torque limit."""
+    robot = load_robot(name)
+    run = _pd_run(robot)
+    assert run["excess_deg"] < 0.3 and run["noise"] < 0.05 and run["max_torque"] < 50.0, run
+    assert run["lambda_min"] > 1.4 * _stable_inertia(robot), run  # margins: round 1.91, light 1.41
+
+
+def test_the_papers_gains_chatter_on_the_light_biped_at_the_bipeds_physics_step() -> None:
+    """Why light_biped.toml's physics_dt_s is 0.2 ms: inertia x 0.15 brings lambda_min to 0.0141
+    kg m^2 (biped 0.094), under the 0.0505 that kp 2000 / kd 100 need at 1 ms; there the torques
+    saturate and the ankle pitch error is 12 deg above the PD floor (measured 14.7 deg RMS)."""
+    light = load_robot("light_biped")
+    at_1ms = dataclasses.replace(light, physics_dt_s=0.001)
+    run = _pd_run(at_1ms)
+    assert run["lambda_min"] == pytest.approx(LIGHT_SCALE * 0.0943, rel=0.02)
+    assert run["lambda_min"] < 0.3 * _stable_inertia(at_1ms)
+    assert run["excess_deg"] > 5.0 and run["max_torque"] == light.torque_limit_nm, run
