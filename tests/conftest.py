@@ -82,3 +82,20 @@ def hold_lock() -> Iterator[Callable[[Path], subprocess.Popen]]:
 def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--update-goldens", action="store_true",
                      help="rewrite tests/goldens.json from the current code (after bumping repro.behaviour.BEHAVIOUR)")
+
+
+SLOW_FIXTURES = {"repro", "hold_lock", "killed_at_first_checkpoint"}  # start the CLI or a training in a subprocess
+SLOW_MODULES = {"test_e2e", "test_ray", "test_train", "test_probe", "test_bench", "test_ecosystem", "test_workspace",
+                "test_golden"}  # the goldens train too; CI runs them with the rest
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "slow: trains or starts the CLI in a subprocess (the fast tier: -m 'not slow')")
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Everything that trains or starts the CLI in a subprocess is slow; CI runs both tiers."""
+    for item in items:
+        module = item.module.__name__.rsplit(".", 1)[-1] if item.module else ""
+        if module in SLOW_MODULES or SLOW_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)

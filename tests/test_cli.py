@@ -91,6 +91,7 @@ def _start_and_wait_for_a_checkpoint(spec: Path, folder: Path) -> subprocess.Pop
     return runner
 
 
+@pytest.mark.slow  # starts the CLI in a subprocess
 def test_ctrl_c_stops_records_interrupted_and_says_how_to_resume(tmp_path: Path) -> None:
     spec = tmp_path / "ctrlc.toml"
     spec.write_text(SPEC.format(steps=102400))  # long: Ctrl-C must land mid-run even on a loaded machine

@@ -53,6 +53,12 @@ PATTERNS = {
     "narrow_biped_stand": Pattern(still=True),
     "narrow_biped_stepping": _BIPED_ALTERNATE,
     "narrow_biped_walk": _BIPED_ALTERNATE,
+    "round_biped_stand": Pattern(still=True),
+    "round_biped_stepping": _BIPED_ALTERNATE,
+    "round_biped_walk": _BIPED_ALTERNATE,
+    "light_biped_stand": Pattern(still=True),
+    "light_biped_stepping": _BIPED_ALTERNATE,
+    "light_biped_walk": _BIPED_ALTERNATE,
 }
 # Table I of the paper: the default reward of each gait.
 TABLE_I_REWARD = {
@@ -60,6 +66,7 @@ TABLE_I_REWARD = {
     "a1_pace": "walk", "a1_bound": "walk", "biped_hop": "hop_pronk", "a1_pronk": "hop_pronk", "biped_jump": "jump",
     "a1_stepping": "stepping", "biped_stepping": "stepping",
     "narrow_biped_walk": "walk", "narrow_biped_stepping": "stepping",
+    "round_biped_walk": "walk", "round_biped_stepping": "stepping", "light_biped_walk": "walk", "light_biped_stepping": "stepping",
 }
 LIFT_TOLERANCE = 0.2  # relative, with a floor of 0.5 cm
 

@@ -18,6 +18,8 @@ AMPLITUDE_DEG = {
     "biped": {"hip_yaw": 10.0, "hip_roll": 10.0, "hip_pitch": 20.0, "knee": -40.0, "ankle_roll": 10.0, "ankle_pitch": 20.0},
 }
 AMPLITUDE_DEG["narrow_biped"] = AMPLITUDE_DEG["biped"]  # the same legs; only the soles are narrower
+AMPLITUDE_DEG["round_biped"] = AMPLITUDE_DEG["biped"]  # the same legs; only the soles are rounded
+AMPLITUDE_DEG["light_biped"] = AMPLITUDE_DEG["biped"]  # the same legs, 0.15x mass and inertia
 SECONDS = 2.0
 MAX_EXCESS_DEG = 0.3  # RMS error above the ideal-PD floor (measured: A1 0.05, biped 0.05 deg)
 MAX_NOISE_RAD_S = 0.05

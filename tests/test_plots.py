@@ -213,6 +213,7 @@ def test_no_runs_at_all_still_draws_a_figure_saying_so(capsys: pytest.CaptureFix
     assert "fig8: 15 run(s) not plotted" in out and "INL_kb0.5_biped_hop_s2 (missing)" in out
 
 
+@pytest.mark.slow  # starts the CLI in a subprocess
 def test_cli_plot_fig7_imports_no_simulator(tmp_path: Path) -> None:
     """The real entry point, with -X importtime listing every module the command imported."""
     write_figure("fig7", lambda c: ramp(rows(c), 1000, 5, seed=c.seed), smoke=True)

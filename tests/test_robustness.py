@@ -679,6 +679,7 @@ def test_corrupt_finished_runs_are_reported_never_plotted_and_kept(tmp_path: Pat
 
 # --- concurrent use ------------------------------------------------------------------------------
 
+@pytest.mark.slow  # starts the CLI in a subprocess
 def test_two_concurrent_repro_runs_train_each_run_once(tmp_path: Path) -> None:
     spec, folders = _spec(tmp_path, "together", BUFFER, k_b="[0.5, 1.0, 1.5]")
     runners = [_popen_run(spec, "--jobs", "2") for _ in range(2)]
