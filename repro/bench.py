@@ -35,9 +35,10 @@ from typing import Any
 import numpy as np
 
 from repro import paths
-from repro.cache import atomic_write_text, csv_text, library_versions, read_curve
-from repro.worker import git_state, single_torch_thread
-from repro.spec import PPO_CHOICES, load_ppo_defaults
+from repro.files import atomic_write_text, csv_text, read_curve
+from repro.harness.cache import library_versions
+from repro.harness.spec import PPO_CHOICES, load_ppo_defaults
+from repro.harness.worker import git_state, single_torch_thread
 
 ROBOT_FIGURES = {"a1": "fig6", "biped": "fig5"}  # the stepping figures: INL run of each robot
 
@@ -46,8 +47,8 @@ def physics_rate(robot_name: str, seconds: float) -> float:
     """stepSimulation calls/s with the robot standing (no Python PD, no state reads)."""
     import pybullet as p
 
-    from repro.robots import load_robot
-    from repro.sim import Simulation
+    from repro.sim.physics import Simulation
+    from repro.sim.robots import load_robot
 
     sim = Simulation(load_robot(robot_name))
     calls, start = 0, time.perf_counter()
@@ -62,8 +63,8 @@ def physics_rate(robot_name: str, seconds: float) -> float:
 
 def _env_worker(robot_name: str, seconds: float) -> tuple[int, float]:
     single_torch_thread()
-    from repro.env import InstructionEnv
-    from repro.spec import load_ppo_defaults
+    from repro.harness.spec import load_ppo_defaults
+    from repro.sim.env import InstructionEnv
 
     env = InstructionEnv(f"{robot_name}_stepping", method="INL", k_b=0.5)
     env.reset(seed=0)
@@ -95,9 +96,9 @@ def _time_calls(owner: type, method: str, totals: dict[str, float]) -> None:
 def _train_worker(robot_name: str, iterations: int, seed: int, precision: str) -> tuple[int, float, float, float]:
     """Steps, wall seconds, and the seconds spent in env.step and in PPO's update within them."""
     single_torch_thread()
-    from repro.env import InstructionEnv
-    from repro.spec import expand, load_spec
-    from repro.train import InstructionPPO, train
+    from repro.harness.spec import expand, load_spec
+    from repro.rl.train import InstructionPPO, train
+    from repro.sim.env import InstructionEnv
 
     totals = {"step": 0.0, "train": 0.0}
     _time_calls(InstructionEnv, "step", totals)

@@ -13,10 +13,18 @@ from collections.abc import Iterable
 from pathlib import Path
 from types import ModuleType
 
-from repro.cache import RunState, lock_holder, remove_run, run_dir, run_folders, run_state, stale_reason
 from repro.errors import ReproError
-from repro.launch import BACKENDS, launch, live_progress
-from repro.spec import RunConfig, Spec, expand, figure_names, load_spec
+from repro.harness.cache import (
+    RunState,
+    lock_holder,
+    remove_run,
+    run_dir,
+    run_folders,
+    run_state,
+    stale_reason,
+)
+from repro.harness.launch import BACKENDS, launch, live_progress
+from repro.harness.spec import RunConfig, Spec, expand, figure_names, load_spec
 
 
 class _Parser(argparse.ArgumentParser):
@@ -65,7 +73,7 @@ def _cmd_list(args: argparse.Namespace) -> int:
         if spec.sources:
             print(f"       uses the runs of {', '.join(s.figure for s in spec.sources)}: {len(runs)} runs, {counts}")
             if spec.kind == "adaptation":  # what `repro plot` draws: ranges, measured from done runs
-                measured = sum(map(_lazy("repro.adaptation").ranges_cached, runs.values()))
+                measured = sum(map(_lazy("repro.analysis.adaptation").ranges_cached, runs.values()))
                 print(f"       ranges measured for {measured} of {len(runs)} (`repro run {spec.figure}` measures "
                       "those of done runs)")
             continue
@@ -122,7 +130,7 @@ def _labels(folder: Path, state: RunState) -> str:
 
 
 def _cmd_rekey(args: argparse.Namespace) -> int:
-    moved = _lazy("repro.rekey").rekey(dry_run=args.dry_run)
+    moved = _lazy("repro.harness.rekey").rekey(dry_run=args.dry_run)
     for source, target in moved:
         print(f"{'would move' if args.dry_run else 'moved'}  {source.parent.name}/{source.name} -> {target.name}")
     print(f"{len(moved)} run(s) {'to re-key' if args.dry_run else 're-keyed'}; nothing retrained")
@@ -178,9 +186,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _evaluate_adaptation(spec: Spec, smoke: bool, seeds: int | None, jobs: int) -> None:
-    """Fig. 12's ranges for every finished source run (cached by repro.adaptation; stale ones
+    """Fig. 12's ranges for every finished source run (cached by repro.analysis.adaptation; stale ones
     redone), `jobs` source runs at a time."""
-    adaptation = _lazy("repro.adaptation")
+    adaptation = _lazy("repro.analysis.adaptation")
     for config, out in adaptation.evaluate_runs(expand(spec, smoke=smoke, seeds=seeds), jobs):
         what = f"ranges in {out}" if out is not None else "skipped: its training run is not done"
         print(f"adaptation  {config.figure}/{config.name}: {what}", flush=True)
@@ -203,7 +211,7 @@ def _cmd_clean(args: argparse.Namespace) -> int:
         print(f"removed {folder}")
     adaptation = load_spec(args.figure, args.profile).kind == "adaptation"
     if adaptation:  # its outputs are range folders, not runs
-        for folder in _lazy("repro.adaptation").range_folders(orphans_only=args.stale):
+        for folder in _lazy("repro.analysis.adaptation").range_folders(orphans_only=args.stale):
             if (args.smoke and "_smoke-" not in folder.name) or args.partial:
                 continue
             remove_run(folder)  # renamed away first, as a run folder: a crash midway leaves no half folder
@@ -214,14 +222,14 @@ def _cmd_clean(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    plots = _lazy("repro.plots")
+    plots = _lazy("repro.analysis.plots")
     for spec in _specs(args.figures, args.profile):
         plots.plot_figure(spec, smoke=args.smoke)  # it reports what it wrote and what it left out
     return 0
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    report = _lazy("repro.report")
+    report = _lazy("repro.analysis.report")
     if not args.figures:
         if args.smoke:
             raise ReproError("--smoke goes with FIG (one spec's smoke runs); `repro report` alone judges full and smoke runs")
@@ -252,7 +260,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_gait_list(args: argparse.Namespace) -> int:
-    feedforward = _lazy("repro.feedforward")
+    feedforward = _lazy("repro.sim.feedforward")
     print(f"{'gait':<20} {'robot':<7} {'period':>8}  default reward")
     for name in feedforward.gait_names():
         gait = feedforward.load_gait(name)
@@ -261,12 +269,12 @@ def _cmd_gait_list(args: argparse.Namespace) -> int:
 
 
 def _cmd_gait_show(args: argparse.Namespace) -> int:
-    print(f"wrote {_lazy('repro.gait_plot').show_gait(args.name, args.out)}")
+    print(f"wrote {_lazy('repro.analysis.gait_plot').show_gait(args.name, args.out)}")
     return 0
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    evaluate = _lazy("repro.evaluate")
+    evaluate = _lazy("repro.analysis.evaluate")
     episodes = evaluate.evaluate(args.gait, args.policy, args.episodes, args.noise, args.max_steps, args.std, args.kb)
     k_b = args.kb if args.kb is not None else evaluate.UNTRAINED["k_b"]
     what = (f"policy {args.policy}" if args.policy is not None else
@@ -279,7 +287,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    replay = _lazy("repro.replay")
+    replay = _lazy("repro.analysis.replay")
     specs = _specs(args.figures, args.profile)
     if args.figures == ["all"]:
         specs = [spec for spec in specs if spec.kind == "curves"]
@@ -300,7 +308,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 
 def _cmd_probe(args: argparse.Namespace) -> int:
-    probe = _lazy("repro.probe")
+    probe = _lazy("repro.analysis.probe")
     result = probe.probe(probe.find_run(args.figure, args.run, args.smoke))
     print(f"{result.config.figure}/{result.config.name}: the first PPO update, after each Adam step "
           f"(change, KL and clip measured on the whole first rollout)")
@@ -311,13 +319,13 @@ def _cmd_probe(args: argparse.Namespace) -> int:
 
 def _cmd_render(args: argparse.Namespace) -> int:
     animation = "gif" if args.gif else "mp4" if args.mp4 else None
-    for path in _lazy("repro.render").render(args.gait, args.policy, args.out, animation):
+    for path in _lazy("repro.analysis.render").render(args.gait, args.policy, args.out, animation):
         print(f"wrote {path}")
     return 0
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    print(f"wrote {_lazy('repro.export').export(args.source, args.out)} (load it with torch.jit.load)")
+    print(f"wrote {_lazy('repro.rl.export').export(args.source, args.out)} (load it with torch.jit.load)")
     return 0
 
 

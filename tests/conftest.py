@@ -63,7 +63,7 @@ def hold_lock() -> Iterator[Callable[[Path], subprocess.Popen]]:
         code = textwrap.dedent(f"""
             import time
             from pathlib import Path
-            from repro.cache import run_lock
+            from repro.harness.cache import run_lock
             with run_lock(Path({str(folder)!r})):
                 print("locked", flush=True)
                 time.sleep(120)

@@ -49,7 +49,7 @@ class Digest:
 def rollout(robot: str, method: str) -> dict[str, Any]:
     """A fixed action sequence through `robot`'s stepping env: observations, rewards, every reward
     term and both flags, across terminations and resets (the env resets itself as a user's loop would)."""
-    from repro.env import InstructionEnv
+    from repro.sim.env import InstructionEnv
 
     env = InstructionEnv(gait=f"{robot}_stepping", method=method, k_b=0.5, robot=robot)
     rng = np.random.default_rng(20261217)
@@ -75,16 +75,16 @@ def rollout(robot: str, method: str) -> dict[str, Any]:
 
 
 def training(name: str, workdir: Path) -> dict[str, Any]:
-    """Two PPO updates of a small network through repro.train.train, as a launched run trains."""
-    from repro.spec import RunConfig, load_ppo_defaults
-    from repro.train import train
+    """Two PPO updates of a small network through repro.rl.train.train, as a launched run trains."""
+    from repro.harness.spec import RunConfig, load_ppo_defaults
+    from repro.rl.train import train
 
     settings = TRAININGS[name]
     config = RunConfig(figure="golden", name=name, steps=TRAINING_STEPS, seed=0, smoke=True,
                        checkpoint_every=10 * TRAINING_STEPS, ppo={**load_ppo_defaults(), **TRAINING_PPO}, **settings)
     folder = workdir / name
     train(config, folder)
-    from repro.cache import read_curve
+    from repro.files import read_curve
 
     rows = read_curve(folder / "curve.csv")
     curve = Digest()

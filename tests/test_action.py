@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from repro.action import ActionPath, feedback_gain, get_method
 from repro.errors import ReproError
+from repro.sim.action import ActionPath, feedback_gain, get_method
 
 LOW, HIGH = np.radians([-90.0, -30.0]), np.radians([210.0, 30.0])
 
@@ -77,7 +77,7 @@ def test_an_iml_action_origin_at_the_reset_pose_adds_the_poses_action() -> None:
 def test_the_reset_pose_origin_keeps_an_untrained_iml_robot_standing() -> None:
     """Physics: zero actions from the reset stand 1000 steps with the origin at the pose; the
     literal range-middle origin crouches the biped over in a dozen steps."""
-    from repro.env import InstructionEnv
+    from repro.sim.env import InstructionEnv
 
     lengths = {}
     for origin in ("range_middle", "reset_pose"):

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from repro.worker import git_state
-from repro.spec import load_ppo_defaults
+from repro.harness.spec import load_ppo_defaults
+from repro.harness.worker import git_state
 
 
 def test_quick_bench_writes_both_robots_with_consistent_columns(tmp_path: Path, repro) -> None:

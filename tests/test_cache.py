@@ -15,12 +15,21 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from repro import cache, paths
-from repro.cache import (
-    RunBusy, atomic_write_bytes, atomic_write_json, find_twin, lock_holder, remove_run, run_dir, run_key, run_lock, run_state,
+from repro import paths
+from repro.files import atomic_write_bytes, atomic_write_json
+from repro.harness import cache
+from repro.harness.cache import (
+    RunBusy,
+    find_twin,
+    lock_holder,
+    remove_run,
+    run_dir,
+    run_key,
+    run_lock,
+    run_state,
 )
+from repro.harness.spec import expand, load_spec
 from repro.paths import ROOT
-from repro.spec import expand, load_spec
 
 CONFIG = expand(load_spec("fig7"), smoke=True)[0]
 CURVE_HEADER = "timesteps,ep_rew_mean,ep_rew_std,ep_len_mean,episodes,failures,wall_s,steps_per_s\n"
@@ -115,8 +124,8 @@ def test_an_option_at_its_baseline_leaves_the_key_any_other_value_enters_it(monk
 
 KEYS_OF_EVERY_SPEC = """
 import json, sys
-from repro.cache import run_key
-from repro.spec import expand, figure_names, load_spec
+from repro.harness.cache import run_key
+from repro.harness.spec import expand, figure_names, load_spec
 keys = {}
 for figure in figure_names():
     spec = load_spec(figure)
@@ -138,9 +147,9 @@ def test_a_comment_and_a_private_rename_in_the_code_leave_every_key(tmp_path: Pa
     copy = tmp_path / "checkout"
     for part in ("repro", "urdf", "experiments"):
         shutil.copytree(ROOT / part, copy / part, ignore=shutil.ignore_patterns("__pycache__"))
-    env_py = copy / "repro" / "env.py"
+    env_py = copy / "repro" / "sim" / "env.py"
     env_py.write_text(env_py.read_text().replace('"""The instruction-learning', '# edited\n"""The instruction-learning'))
-    train_py = copy / "repro" / "train.py"
+    train_py = copy / "repro" / "rl" / "train.py"
     assert "_check_finite" in train_py.read_text()
     train_py.write_text(train_py.read_text().replace("_check_finite", "_assert_all_finite"))
     original = keys(ROOT)
@@ -166,7 +175,7 @@ def test_every_committed_run_of_the_current_behaviour_is_a_cache_hit_on_a_fresh_
 def test_rekey_moves_a_run_of_the_legacy_code_and_nothing_else(tmp_path: Path, repro) -> None:
     """`repro rekey`: a run keyed by source code at the legacy commit takes its behaviour-version key,
     its curve and metadata byte for byte; a run of other code stays where it is, stale."""
-    from repro import rekey
+    from repro.harness import rekey
 
     results = tmp_path / "results"
     legacy, other = [], []
@@ -227,7 +236,7 @@ def test_kill_9_during_writes_never_leaves_half_a_file(tmp_path: Path) -> None:
     path = tmp_path / "big.bin"
     atomic_write_bytes(path, b"a" * 2_000_000)
     writer = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
-        from repro.cache import atomic_write_bytes
+        from repro.harness.cache import atomic_write_bytes
         print("go", flush=True)
         while True:
             for c in b"ab":

@@ -14,14 +14,12 @@ import time
 from pathlib import Path
 
 import pytest
-
-from repro.cache import run_dir, run_state
-from repro.paths import ROOT
-from repro.plots import load_curves
-from repro.spec import RunConfig, expand, load_spec
-
 from conftest import SPEC
 
+from repro.analysis.plots import load_curves
+from repro.harness.cache import run_dir, run_state
+from repro.harness.spec import RunConfig, expand, load_spec
+from repro.paths import ROOT
 
 
 @pytest.mark.parametrize(

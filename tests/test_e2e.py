@@ -11,8 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from repro.cache import read_curve, run_dir, run_state
-from repro.spec import expand, load_spec
+from repro.files import read_curve
+from repro.harness.cache import run_dir, run_state
+from repro.harness.spec import expand, load_spec
 
 RUN = ["run", "all", "--smoke", "--seeds", "1", "--jobs", "2"]
 CURVE_FIGURES = ["fig5", "fig6", "fig7", "fig8", "fig9"]

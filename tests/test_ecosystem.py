@@ -45,7 +45,7 @@ def test_import_repro_registers_both_ids_without_loading_the_simulator_or_torch(
                 env.step(env.action_space.sample())
             assert env.render() is None
             env.close()
-        assert "pybullet" in sys.modules and "repro.camera" not in sys.modules
+        assert "pybullet" in sys.modules and "repro.sim.camera" not in sys.modules
         print("ok")
     """)
     assert done.returncode == 0, done.stderr
@@ -55,7 +55,7 @@ def test_import_repro_registers_both_ids_without_loading_the_simulator_or_torch(
 @pytest.mark.parametrize(("env_id", "factory"), [("repro/A1-v0", "make_a1"), ("repro/Biped-v0", "make_biped")])
 def test_spec_has_a_string_entry_point_the_time_limit_and_round_trips_through_json(env_id: str, factory: str) -> None:
     spec = gym.spec(env_id)
-    assert spec.entry_point == f"repro.env:{factory}"
+    assert spec.entry_point == f"repro.sim.env:{factory}"
     assert spec.max_episode_steps == repro.MAX_EPISODE_STEPS == 1000
     assert gym.envs.registration.EnvSpec.from_json(spec.to_json()) == spec
     env = gym.make(env_id, method="IML-RO", k_b=1.0, reward="walk", period_scale=1.2, action_origin="reset_pose")
@@ -224,8 +224,8 @@ def test_record_episode_statistics_counts_the_time_limited_episode() -> None:
 def trained(tmp_path_factory) -> Path:
     """A smoke run of Fig. 6's IML-RO (two PPO updates) with the ML-Agents mean scale, so the actor
     ends in the project's Scale layer; the folder holds config.json as a launched run's does."""
-    from repro.spec import expand, load_spec
-    from repro.train import train
+    from repro.harness.spec import expand, load_spec
+    from repro.rl.train import train
 
     config = next(c for c in expand(load_spec("fig6"), smoke=True) if c.method == "IML-RO")
     config = dataclasses.replace(config, steps=2048, ppo={**config.ppo, "action_mean_scale": 1 / 3})

@@ -7,8 +7,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import repro  # noqa: F401  (registers the ids)
-from repro.env import InstructionEnv
-from repro.feedforward import action_to_angle, angle_to_action
+from repro.sim.env import InstructionEnv
+from repro.sim.feedforward import action_to_angle, angle_to_action
 
 METHODS = ["IML", "IML-RO", "INL", "INL-RO"]
 

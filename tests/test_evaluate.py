@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from repro.env import InstructionEnv
+from repro.analysis.evaluate import evaluate, run_episode
 from repro.errors import ReproError
-from repro.evaluate import evaluate, run_episode
-from repro.policy import run_settings
-from repro.spec import load_ppo_defaults
+from repro.harness.spec import load_ppo_defaults
+from repro.rl.policy import run_settings
+from repro.sim.env import InstructionEnv
 
 
 def test_an_episode_is_its_reward_terms_summed() -> None:

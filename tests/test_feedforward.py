@@ -3,8 +3,14 @@
 import numpy as np
 import pytest
 
-from repro.feedforward import action_to_angle, angle_to_action, load_gait, ramp, sine_bump
-from repro.robots import load_robot
+from repro.sim.feedforward import (
+    action_to_angle,
+    angle_to_action,
+    load_gait,
+    ramp,
+    sine_bump,
+)
+from repro.sim.robots import load_robot
 
 
 def test_sine_bump_is_eq1_inside_its_window_and_zero_outside():

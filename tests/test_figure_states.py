@@ -6,8 +6,9 @@ from pathlib import Path
 from conftest import SPEC
 from test_plots import write_run
 
-from repro.cache import CURVE_FILE, run_dir
-from repro.spec import expand, load_spec
+from repro.files import CURVE_FILE
+from repro.harness.cache import run_dir
+from repro.harness.spec import expand, load_spec
 
 
 def test_list_plot_and_report_agree_on_done_partial_missing_and_stale_runs(tmp_path: Path, repro) -> None:

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from repro import paths
+from repro.analysis.gait_plot import HungRun, list_gaits, run_hung
 from repro.errors import ReproError
-from repro.feedforward import gait_names, load_gait
-from repro.gait_plot import HungRun, list_gaits, run_hung
-from repro.robots import CONTROL_DT_S
+from repro.sim.feedforward import gait_names, load_gait
+from repro.sim.robots import CONTROL_DT_S
 
 
 @dataclass(frozen=True)

@@ -6,11 +6,9 @@ reproduce bit for bit from one x86-64 machine of this project's kind to another 
 wheels), which is what lets a fresh clone reuse committed runs at all.
 """
 
-from pathlib import Path
-
+import golden
 import pytest
 
-import golden
 from repro.behaviour import BEHAVIOUR
 
 HOW_TO_FIX = (
@@ -57,7 +55,7 @@ def test_the_golden_rollout_notices_a_one_ulp_change(monkeypatch: pytest.MonkeyP
     """The digest is exact: the smallest change in one reward term changes it."""
     import numpy as np
 
-    from repro import rewards
+    from repro.sim import rewards
 
     before = golden.rollout("a1", "INL")
     original = rewards.TERMS["alive"]

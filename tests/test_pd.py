@@ -9,8 +9,8 @@ and bounds chatter (joint-velocity noise about its 5-sample moving average).
 import numpy as np
 import pytest
 
-from repro.robots import CONTROL_DT_S, load_robot, robot_names
-from repro.sim import Simulation
+from repro.sim.physics import Simulation
+from repro.sim.robots import CONTROL_DT_S, load_robot, robot_names
 
 # (1 - cos) peak amplitude per joint, degrees: the stepping gaits' hip pitch / knee swings, 10 deg elsewhere
 AMPLITUDE_DEG = {

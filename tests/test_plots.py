@@ -3,8 +3,8 @@
 import io
 import math
 import os
-import subprocess
 import struct
+import subprocess
 import sys
 import time
 import types
@@ -15,12 +15,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from repro import adaptation, paths, plots
-from repro.paths import ROOT
-from repro.cache import (
-    CONFIG_FILE, CURVE_FILE, META_FILE, POLICY_FILE, atomic_write_bytes, atomic_write_json, atomic_write_text, run_dir,
+from repro import paths
+from repro.analysis import adaptation, plots
+from repro.files import (
+    CONFIG_FILE,
+    CURVE_FILE,
+    META_FILE,
+    POLICY_FILE,
+    atomic_write_bytes,
+    atomic_write_json,
+    atomic_write_text,
 )
-from repro.spec import RunConfig, expand, load_spec
+from repro.harness.cache import run_dir
+from repro.harness.spec import RunConfig, expand, load_spec
+from repro.paths import ROOT
 
 CURVE_HEADER = "timesteps,ep_rew_mean,ep_rew_std,ep_len_mean,episodes,failures,wall_s,steps_per_s\n"
 COMMIT = "0123456789abcdef0123456789abcdef01234567"
@@ -190,7 +198,7 @@ def test_a_figure_whose_runs_all_went_stale_is_kept_not_blanked(monkeypatch: pyt
                                                                capsys: pytest.CaptureFixture) -> None:
     """A behaviour version bump makes every cached run stale (other keys) until retrained: replotting then
     has nothing to draw and keeps the figure drawn before, byte for byte, and says so."""
-    from repro import cache
+    from repro.harness import cache
 
     spec = load_spec("fig5")
     write_figure("fig5", lambda c: [10.0, 20.0], smoke=True)
@@ -239,7 +247,7 @@ def test_cli_plot_unknown_figure_exits_2(repro) -> None:
 
 def write_range(config: RunConfig, period: tuple[float, float], amplitude: tuple[float, float],
                 settings: dict | None = None) -> Path:
-    """range.csv + config.json as repro.adaptation writes them, for one source run."""
+    """range.csv + config.json as repro.analysis.adaptation writes them, for one source run."""
     out = adaptation.output_dir(run_dir(config))
     out.mkdir(parents=True, exist_ok=True)
     lines = ["knob,low,high,gait,robot,source_run,smoke"]
@@ -318,7 +326,7 @@ def test_snapshots_render_the_first_complete_seed_of_each_gait(monkeypatch: pyte
         calls.append((gait, policy, out, animation))
         return [out]
 
-    monkeypatch.setitem(sys.modules, "repro.render", types.SimpleNamespace(render=fake_render))
+    monkeypatch.setitem(sys.modules, "repro.analysis.render", types.SimpleNamespace(render=fake_render))
     configs = expand(load_spec("fig11"))
     trot = [c for c in configs if c.gait == "a1_trot"]
     write_run(trot[1], [1.0])

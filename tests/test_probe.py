@@ -7,12 +7,11 @@ from pathlib import Path
 
 import pytest
 import torch
+from conftest import SPEC as ONE_RUN_SPEC
 from stable_baselines3 import PPO
 
-from repro.cache import read_curve
-from repro.probe import COLUMNS, find_run, kl_estimate, outside_clip, probe
-
-from conftest import SPEC as ONE_RUN_SPEC
+from repro.analysis.probe import COLUMNS, find_run, kl_estimate, outside_clip, probe
+from repro.files import read_curve
 
 SPEC = ONE_RUN_SPEC.format(steps=1024)  # one rollout and one update
 RUN = "INL_kb0.5_biped_stepping_s0_smoke"

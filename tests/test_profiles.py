@@ -4,10 +4,10 @@ from pathlib import Path
 
 import pytest
 
-from repro import spec as spec_module
-from repro.cache import run_dir, run_key
 from repro.errors import ReproError
-from repro.spec import expand, load_profiles, load_spec
+from repro.harness import spec as spec_module
+from repro.harness.cache import run_dir, run_key
+from repro.harness.spec import expand, load_profiles, load_spec
 
 TRIAL = """
 [literal]

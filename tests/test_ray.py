@@ -11,12 +11,12 @@ import time
 from pathlib import Path
 
 import pytest
-
-from repro.cache import read_curve, run_dir
-from repro.paths import ROOT
-from repro.spec import expand, load_spec
-
 from test_cli import SPEC  # one INL k_b = 0.5 biped stepping run, smoke-sized
+
+from repro.files import read_curve
+from repro.harness.cache import run_dir
+from repro.harness.spec import expand, load_spec
+from repro.paths import ROOT
 
 pytest.importorskip("ray", reason="Ray is not installed (pip install -e '.[ray]'); the Ray backend is untested")
 
@@ -100,7 +100,7 @@ def test_a_private_ray_instance_trains_at_normal_priority(monkeypatch: pytest.Mo
     """Ray's default worker niceness (15) lets any other process starve the training tasks."""
     import ray
 
-    from repro.ray_backend import WORKER_NICENESS, RayBackend
+    from repro.harness.ray_backend import WORKER_NICENESS, RayBackend
 
     monkeypatch.delenv(WORKER_NICENESS, raising=False)
     backend = RayBackend()

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from repro import render as render_module
+from repro.analysis import render as render_module
+from repro.analysis.render import FILMSTRIP_FRAMES, FRAME_H, FRAME_W, LABEL_PX, render
 from repro.errors import ReproError
-from repro.render import FILMSTRIP_FRAMES, FRAME_H, FRAME_W, LABEL_PX, render
 
 
 def _tiles(path) -> list[np.ndarray]:
@@ -44,7 +44,7 @@ def test_feedforward_filmstrip_shows_the_robot_moving(tmp_path) -> None:
 def test_policy_plays_with_its_run_config(tmp_path) -> None:
     from stable_baselines3 import PPO
 
-    from repro.env import InstructionEnv
+    from repro.sim.env import InstructionEnv
 
     # An untrained policy for INL-RO (46 observations): the config must switch the method, or it cannot load.
     PPO("MlpPolicy", InstructionEnv("a1_trot", method="INL-RO"), n_steps=64, batch_size=64,

@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 from conftest import SPEC
 
-from repro.cache import run_dir
-from repro.replay import COLUMNS, curve_name
-from repro.spec import expand, load_spec
+from repro.analysis.replay import COLUMNS, curve_name
+from repro.harness.cache import run_dir
+from repro.harness.spec import expand, load_spec
 
 LINE = re.compile(r"^  (?P<what>.+?)\s+(?P<length>\d+) steps \((?P<state>fell|up)\s*\) return\s+(?P<ret>-?[\d.]+) ")
 

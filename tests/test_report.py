@@ -10,9 +10,10 @@ import pytest
 from conftest import SPEC
 from test_plots import ramp, rows, write_range, write_run
 
-from repro import paths, report
-from repro.plots import SeedCurve
-from repro.spec import RunConfig, expand, load_spec
+from repro import paths
+from repro.analysis import report
+from repro.analysis.plots import SeedCurve
+from repro.harness.spec import RunConfig, expand, load_spec
 
 NARROW = {"biped_march_walk", "biped_jump", "biped_hop"}
 Curve = Callable[[RunConfig], list[float]]
@@ -261,7 +262,7 @@ def test_cli_report_fig_prints_a_study_curve_by_curve_against_the_first(repro, t
 def test_each_profile_with_runs_gets_its_own_verdicts(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """The literal runs reproduce claim 1; a profile whose runs were built against it does not,
     and REPORT.md and REPORT.csv say both, side by side; a profile without runs is left out."""
-    from repro import spec as spec_module
+    from repro.harness import spec as spec_module
 
     profiles = tmp_path / "profiles.toml"
     profiles.write_text('[literal]\ndescription = "the paper"\n\n[trial]\ndescription = "IML at the reset pose"\n'

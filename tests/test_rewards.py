@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from repro.errors import ReproError
-from repro.rewards import RewardInputs, load_mix, mix_names
+from repro.sim.rewards import RewardInputs, load_mix, mix_names
 
 X = RewardInputs(
     theta_deg=np.array([10.0, -5.0, 0.0, 2.0]),
@@ -67,7 +67,7 @@ def test_the_fidelity_terms_and_only_positive_against_hand_computed_values() -> 
 
 
 def test_only_positive_must_be_a_boolean(tmp_path, monkeypatch) -> None:
-    from repro import rewards
+    from repro.sim import rewards
 
     path = tmp_path / "rewards.toml"
     path.write_text("[clipped]\nalive = 1.0\nonly_positive = 1\n")

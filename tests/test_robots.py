@@ -87,9 +87,9 @@ import dataclasses  # noqa: E402
 import numpy as np  # noqa: E402
 import pybullet as p  # noqa: E402
 
-from repro.env import InstructionEnv  # noqa: E402
-from repro.robots import CONTROL_DT_S, Robot, load_robot  # noqa: E402
-from repro.sim import Simulation  # noqa: E402
+from repro.sim.env import InstructionEnv  # noqa: E402
+from repro.sim.physics import Simulation  # noqa: E402
+from repro.sim.robots import CONTROL_DT_S, Robot, load_robot  # noqa: E402
 
 ROUND_RADIUS_M, SOLE_LENGTH_M, SOLE_HEIGHT_M = 0.055, 0.24, 0.04
 LIGHT_SCALE, LIGHT_TARGET_KG = 0.15, 8.0  # Cornell's Ranger: about 5-8.4 kg

@@ -20,20 +20,28 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-from repro import cli, paths, worker
-from repro.cache import (
-    CKPT_DIR, CKPT_STATE, CURVE_FILE, META_FILE, POLICY_FILE, atomic_write_json, lock_holder, read_curve, read_json,
-    roll_back, run_dir, run_state,
-)
-from repro.errors import ReproError
-from repro.feedforward import gait_names, load_gait
-from repro.paths import ROOT
-from repro.robots import load_robot
-from repro.spec import K_B_RANGE, METHODS, expand, load_ppo_defaults, load_spec
 from test_cache import _curve, _run_folder, _zip
 from test_cli import SPEC, _start_and_wait_for_a_checkpoint
 from test_plots import write_run
+
+from repro import cli, paths
+from repro.errors import ReproError
+from repro.files import (
+    CKPT_DIR,
+    CKPT_STATE,
+    CURVE_FILE,
+    META_FILE,
+    POLICY_FILE,
+    atomic_write_json,
+    read_curve,
+    read_json,
+)
+from repro.harness import worker
+from repro.harness.cache import lock_holder, roll_back, run_dir, run_state
+from repro.harness.spec import K_B_RANGE, METHODS, expand, load_ppo_defaults, load_spec
+from repro.paths import ROOT
+from repro.sim.feedforward import gait_names, load_gait
+from repro.sim.robots import load_robot
 
 BUFFER = 1024  # SPEC's smoke buffer_size: one curve row and (smoke) one checkpoint per 1024 steps
 
@@ -138,7 +146,7 @@ def test_bad_gait_and_robot_files_exit_2_naming_file_key_value(case: str, data_c
 ], ids=["unknown term", "weight not a number", "weight nan"])
 def test_a_bad_reward_mix_file_exits_2_naming_file_mix_and_term(old: str, new: str, expected: list[str], tmp_path: Path,
                                                                  monkeypatch: pytest.MonkeyPatch, capsys) -> None:
-    from repro import rewards
+    from repro.sim import rewards
 
     copy = tmp_path / "rewards.toml"
     text = rewards.REWARDS_FILE.read_text()
@@ -208,7 +216,7 @@ def test_a_robot_file_that_is_not_utf8_is_a_repro_error(data_copy) -> None:
 
 
 def test_a_foot_the_urdf_lacks_is_named_with_the_links_it_has(data_copy) -> None:
-    from repro.sim import Simulation
+    from repro.sim.physics import Simulation
 
     data_copy("ROBOTS_DIR", "biped", 'feet = ["L_foot", "R_foot"]', 'feet = ["L_foot", "R_toe"]')
     with pytest.raises(ReproError, match=r"biped.toml: keys 'urdf_joint'/'feet' name \['R_toe'\].*links: .*R_foot"):
@@ -713,7 +721,7 @@ def test_two_concurrent_repro_runs_train_each_run_once(tmp_path: Path) -> None:
 def test_a_simulator_blow_up_ends_the_episode_with_a_reason(blow_up, failure: str) -> None:
     import pybullet as p
 
-    from repro.env import InstructionEnv
+    from repro.sim.env import InstructionEnv
 
     env = InstructionEnv("biped_stepping", method="INL", k_b=0.5)
     try:
@@ -738,7 +746,7 @@ def test_a_diverged_training_is_recorded_as_diverged_with_its_step_and_cause(
 ) -> None:
     """Non-finite weights after an update: the run ends as diverged (not a bug), kept like a
     finished run: status and list say where and why, and the next launch does not retrain it."""
-    from repro.train import InstructionPPO
+    from repro.rl.train import InstructionPPO
 
     spec, (folder,) = _spec(tmp_path, "diverges", 2 * BUFFER)
     config = expand(load_spec(str(spec)), smoke=True)[0]

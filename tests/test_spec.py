@@ -5,10 +5,16 @@ from pathlib import Path
 import pytest
 
 from repro.errors import ReproError
-from repro.paths import ROOT
-from repro.spec import (
-    DEFAULT_SMOKE, FULL_CHECKPOINT_EVERY, RunConfig, expand, figure_names, load_ppo_defaults, load_spec,
+from repro.harness.spec import (
+    DEFAULT_SMOKE,
+    FULL_CHECKPOINT_EVERY,
+    RunConfig,
+    expand,
+    figure_names,
+    load_ppo_defaults,
+    load_spec,
 )
+from repro.paths import ROOT
 
 GOOD = """\
 title = "test spec"

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from repro import stats
+from repro.analysis import stats
 
 
 def test_moving_average_is_trailing_with_a_short_start() -> None:

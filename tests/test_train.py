@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from repro.cache import read_curve
-from repro.spec import expand, load_spec
-from repro.train import train
+from repro.files import read_curve
+from repro.harness.spec import expand, load_spec
+from repro.rl.train import train
 
 TIME_COLUMNS = ("wall_s", "steps_per_s")
 
@@ -36,7 +36,7 @@ def test_same_seed_gives_the_same_curve_and_another_seed_does_not(tmp_path: Path
 def test_final_policy_loads_predicts_and_is_small(tmp_path: Path, smoke_config) -> None:
     from stable_baselines3 import PPO
 
-    from repro.env import InstructionEnv
+    from repro.sim.env import InstructionEnv
 
     train(smoke_config, tmp_path)
     policy_file = tmp_path / "policy.zip"
@@ -64,8 +64,8 @@ def test_our_rollout_loop_and_update_do_exactly_what_sb3s_do(tmp_path: Path, smo
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from repro import train as train_module
-    from repro.env import InstructionEnv
+    from repro.rl import train as train_module
+    from repro.sim.env import InstructionEnv
 
     config = dataclasses.replace(smoke_config, ppo={**smoke_config.ppo, "n_envs": 4, "matmul_precision": "float32"})
     limit = 30  # IML-RO episodes last ~37 steps: some fall before 30, the others are truncated at 30
@@ -104,7 +104,7 @@ def test_our_rollout_loop_and_update_do_exactly_what_sb3s_do(tmp_path: Path, smo
 
 
 def test_surrogate_and_value_losses_against_hand_computed_values() -> None:
-    from repro.train import clipped_max_value_loss, clipped_surrogate_loss
+    from repro.rl.train import clipped_max_value_loss, clipped_surrogate_loss
 
     advantage = torch.tensor([2.0])
     # one ratio per dimension: min(2 * 1.5, 2 * 1.2) = 2.4 and min(2 * 0.9, 2 * 0.9) = 1.8, mean 2.1
@@ -139,8 +139,8 @@ def test_mlagents_variant_trains_keeps_its_settings_and_scales_the_mean(tmp_path
     come from that policy and line up with the samples."""
     from stable_baselines3 import PPO
 
-    from repro import train as train_module
-    from repro.env import InstructionEnv
+    from repro.rl import train as train_module
+    from repro.sim.env import InstructionEnv
 
     buffer = int(smoke_config.ppo["buffer_size"])
     config = dataclasses.replace(smoke_config, steps=buffer, ppo={
@@ -171,7 +171,7 @@ def test_bfloat16_gradient_error_is_far_below_the_minibatch_noise_ppo_already_ha
     float32 minibatches' gradients, the sampling noise PPO already has (measured: ~0.5 % against
     ~110-145 %). The critic's minibatch gradients can agree closely (an untrained critic is off the
     same way on every sample), so for it only the first bound is asserted."""
-    from repro import train as train_module
+    from repro.rl import train as train_module
 
     torch.set_num_threads(1)  # as train() runs: two threads beside other processes make the rollout 10x slower
     fig5 = next(c for c in expand(load_spec("fig5"), smoke=True) if c.method == "INL")
@@ -211,7 +211,7 @@ def test_bfloat16_update_rounds_at_bfloat16_and_agrees_with_the_float32_rollout(
     """matmul_precision bfloat16: the networks' outputs differ from float32 at bfloat16's precision
     (so autocast is on), and the float32 rollout and the bfloat16 update agree about the policy (one
     epoch, one minibatch: ratios 1 within bfloat16 noise, none clipped)."""
-    from repro import train as train_module
+    from repro.rl import train as train_module
 
     buffer = int(smoke_config.ppo["buffer_size"])
     config = dataclasses.replace(smoke_config, steps=buffer, ppo={

@@ -11,10 +11,10 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from conftest import SPEC
 
 from repro import bench, paths
 from repro.paths import ROOT
-from conftest import SPEC
 
 NO_WORKSPACE = "no repro workspace here"
 
@@ -106,7 +106,7 @@ def test_the_environment_overrides_still_redirect_results_and_figures(tmp_path: 
 
 def test_the_package_carries_its_data_and_a_built_wheel_holds_it(tmp_path: Path) -> None:
     """A plain `pip install .` must find robots, gaits, URDFs and the paper's specs inside the package."""
-    from repro.robots import load_robot, robot_names
+    from repro.sim.robots import load_robot, robot_names
 
     for name in robot_names():
         urdf = load_robot(name).urdf_path

@@ -19,7 +19,7 @@ import numpy as np
 
 from repro import paths
 from repro.errors import ReproError
-from repro.robots import Robot, load_robot
+from repro.sim.robots import Robot, load_robot
 from repro.tomlfile import check_keys, closest, expect_number, expect_string, read_toml
 
 SHAPES = ("sine", "ramp")
@@ -155,7 +155,9 @@ def load_gait(name: str) -> Gait:
     period = expect_number(where, "period_s", raw["period_s"])
     if period <= 0.0:
         raise ReproError(f"{where}: key 'period_s' = {period} must be > 0 (seconds per gait cycle)")
-    from repro.rewards import mix_names  # local: rewards imports nothing from here, keep it so
+    from repro.sim.rewards import (
+        mix_names,  # local: rewards imports nothing from here, keep it so
+    )
 
     if raw["reward"] not in mix_names():
         raise ReproError(

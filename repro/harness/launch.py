@@ -17,13 +17,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol, TextIO
 
-from repro.cache import (
-    FINISHED, LOCK_FILE, PROGRESS_FILE, RunBusy, copy_run, find_twin, holds_result, lock_holder, read_json, run_dir, run_key,
-    run_lock, run_state,
-)
 from repro.errors import ReproError
-from repro.spec import RunConfig
-from repro.worker import RunRequest, init_worker, meta_base, train_request
+from repro.files import LOCK_FILE, PROGRESS_FILE, read_json
+from repro.harness.cache import (
+    FINISHED,
+    RunBusy,
+    copy_run,
+    find_twin,
+    holds_result,
+    lock_holder,
+    run_dir,
+    run_key,
+    run_lock,
+    run_state,
+)
+from repro.harness.spec import RunConfig
+from repro.harness.worker import RunRequest, init_worker, meta_base, train_request
 
 REFRESH_S = 1.0
 
@@ -58,8 +67,8 @@ class LocalBackend:
 
 
 def _ray_backend(address: str | None = None) -> Backend:
-    """Imported only when chosen: Ray is an optional extra (repro.ray_backend says how to install it)."""
-    from repro.ray_backend import RayBackend
+    """Imported only when chosen: Ray is an optional extra (repro.harness.ray_backend says how to install it)."""
+    from repro.harness.ray_backend import RayBackend
 
     return RayBackend(address)
 

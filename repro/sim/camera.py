@@ -14,7 +14,7 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
-from repro.sim import Simulation
+from repro.sim.physics import Simulation
 
 FRAME_W, FRAME_H = 320, 240
 

@@ -15,7 +15,7 @@ import pybullet_data
 
 from repro import paths
 from repro.errors import ReproError
-from repro.robots import Robot
+from repro.sim.robots import Robot
 
 GRAVITY_M_S2 = 9.81
 PLANE_LATERAL_FRICTION = 1.0

@@ -19,12 +19,12 @@ import numpy as np
 import pybullet as p
 
 from repro import MAX_EPISODE_STEPS
-from repro.action import ACTION_ORIGINS, ActionPath, feedback_gain, get_method
 from repro.errors import ReproError
-from repro.feedforward import angle_to_action, load_gait
-from repro.rewards import RewardInputs, load_mix
-from repro.robots import CONTROL_DT_S, load_robot
-from repro.sim import Simulation
+from repro.sim.action import ACTION_ORIGINS, ActionPath, feedback_gain, get_method
+from repro.sim.feedforward import angle_to_action, load_gait
+from repro.sim.physics import Simulation
+from repro.sim.rewards import RewardInputs, load_mix
+from repro.sim.robots import CONTROL_DT_S, load_robot
 
 FALL_DEG = 10.0
 # Beyond these the simulation has blown up; no gait of either robot comes near them.
@@ -94,7 +94,7 @@ class InstructionEnv(gym.Env):
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_size,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)
         self.steps = 0
-        self._viewer: Any = None  # a Camera or a GuiMirror (repro.camera), made at the first render
+        self._viewer: Any = None  # a Camera or a GuiMirror (repro.sim.camera), made at the first render
 
     def _action_origin(self, action_origin: str) -> np.ndarray | None:
         if action_origin not in ACTION_ORIGINS:
@@ -195,7 +195,9 @@ class InstructionEnv(gym.Env):
         PyBullet's GUI shows the robot (updated on every step too); no render_mode: nothing."""
         if self.render_mode is None:
             return None
-        from repro import camera  # local: an env that never renders loads no camera code
+        from repro import (
+            camera,  # local: an env that never renders loads no camera code
+        )
 
         if self._viewer is None:
             self._viewer = camera.Camera(self.sim) if self.render_mode == "rgb_array" else camera.GuiMirror(self.sim)

@@ -14,8 +14,9 @@ import numpy as np
 
 from repro import paths
 from repro.errors import ReproError
-from repro.feedforward import Gait, gait_names, load_gait
-from repro.robots import CONTROL_DT_S
+from repro.sim.feedforward import Gait, gait_names, load_gait
+from repro.sim.robots import CONTROL_DT_S
+
 
 def list_gaits() -> list[dict]:
     """One row per gait for `repro gait list`."""
@@ -60,7 +61,9 @@ class HungRun:
 
 def run_hung(name: str, cycles: float = 2.0) -> HungRun:
     """Play gait `name` with k_b = 0 on the hung robot: settle, then `cycles` cycles."""
-    from repro.env import InstructionEnv  # local: listing gaits must not start the simulator
+    from repro.sim.env import (
+        InstructionEnv,  # local: listing gaits must not start the simulator
+    )
 
     gait = load_gait(name)
     settle = int(round(settle_s(gait) / CONTROL_DT_S))

@@ -16,12 +16,20 @@ from typing import Any
 
 from repro import paths
 from repro.behaviour import BEHAVIOUR
-from repro.cache import (
-    CONFIG_FILE, LABELS, PROSE_KEYS, atomic_write_json, canonical_json, config_record, data_content, library_versions,
-    lock_holder, read_json,
-    run_dir, run_folders, run_lock,
+from repro.files import CONFIG_FILE, atomic_write_json, read_json
+from repro.harness.cache import (
+    LABELS,
+    PROSE_KEYS,
+    canonical_json,
+    config_record,
+    data_content,
+    library_versions,
+    lock_holder,
+    run_dir,
+    run_folders,
+    run_lock,
 )
-from repro.spec import RunConfig
+from repro.harness.spec import RunConfig
 
 LEGACY_COMMIT = "48e1fff1c80fe8da55e8ab786c1a1343821ceae8"
 LEGACY_CODE = "e7fb04dc67bbba213122c6d2adf1fd2833e15c0a26211ab55e189f7601ca454a"  # its seven modules' digest
@@ -39,7 +47,7 @@ def _legacy_file(relative: str) -> bytes | None:
 
 def _file_now(legacy_name: str) -> bytes | None:
     """The bytes a LEGACY_COMMIT path names today (URDFs by file name, wherever they live now)."""
-    from repro.robots import load_robot, robot_names
+    from repro.sim.robots import load_robot, robot_names
 
     if legacy_name.startswith("urdf/"):
         urdfs = {load_robot(name).urdf_path for name in robot_names()}
@@ -52,7 +60,7 @@ def _file_now(legacy_name: str) -> bytes | None:
 def _legacy_data_digest(config: RunConfig, read: Any) -> str | None:
     """The old key's data digest: sha256 over (path, sha256 of bytes) of the run's robot table,
     gait, rewards.toml and URDF (if in the checkout), sorted by path; `read` gives a file's bytes by its path."""
-    from repro.robots import load_robot
+    from repro.sim.robots import load_robot
 
     urdf = load_robot(config.robot).urdf_path
     files = [f"repro/data/robots/{config.robot}.toml", f"repro/data/gaits/{config.gait}.toml", "repro/data/rewards.toml"]

@@ -29,13 +29,33 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from repro.cache import (
-    CKPT_DIR, CKPT_STATE, CONFIG_FILE, CURVE_FILE, LOCK_FILE, META_FILE, POLICY_FILE, PROGRESS_FILE, RunBusy,
-    atomic_write_bytes, atomic_write_json, key_ingredients, read_json, run_lock, run_state,
-)
 from repro.errors import ReproError
-from repro.worker import LOG_FILE, RunRequest, cpu_model, init_worker, now, on_sigint, settle, train_one
-from repro.spec import RunConfig
+from repro.files import (
+    CKPT_DIR,
+    CKPT_STATE,
+    CONFIG_FILE,
+    CURVE_FILE,
+    LOCK_FILE,
+    META_FILE,
+    POLICY_FILE,
+    PROGRESS_FILE,
+    atomic_write_bytes,
+    atomic_write_json,
+    prune_checkpoints,
+    read_json,
+)
+from repro.harness.cache import RunBusy, key_ingredients, run_lock, run_state
+from repro.harness.spec import RunConfig
+from repro.harness.worker import (
+    LOG_FILE,
+    RunRequest,
+    cpu_model,
+    init_worker,
+    now,
+    on_sigint,
+    settle,
+    train_one,
+)
 
 try:
     import ray
@@ -53,7 +73,7 @@ TMP_PREFIX = "repro-ray-"  # + the task's pid: a folder whose process is gone is
 REPORT_S = 1.0  # how often a task reports progress and checks for a stop, and the driver pulls
 STATE = f"{CKPT_DIR}/{CKPT_STATE}"
 # Written last, in this order, so a driver killed midway leaves the folder partial, never half done:
-# the curve before the checkpoint pointer that counts its rows (as repro.train does), meta.json last.
+# the curve before the checkpoint pointer that counts its rows (as repro.rl.train does), meta.json last.
 _WRITE_LAST = (CURVE_FILE, STATE, POLICY_FILE, META_FILE)
 
 
@@ -201,7 +221,7 @@ def _write_files(run: Path, files: dict[str, bytes]) -> None:
     """Write files into a run folder, each atomically, in the order that keeps the folder consistent.
 
     The log is appended to (a resumed run's folder keeps every attempt's log); once a new checkpoint
-    pointer is in, the checkpoint models it no longer names go, as repro.train does.
+    pointer is in, the checkpoint models it no longer names go, as repro.rl.train does.
     """
     order = sorted(files, key=lambda name: _WRITE_LAST.index(name) + 1 if name in _WRITE_LAST else 0)
     for name in order:
@@ -212,10 +232,7 @@ def _write_files(run: Path, files: dict[str, bytes]) -> None:
             data = path.read_bytes() + data
         atomic_write_bytes(path, data)
     if STATE in files:
-        keep = read_json(run / STATE)["model"]
-        for old in (run / CKPT_DIR).glob("model_*.zip"):
-            if old.name != keep:
-                old.unlink()
+        prune_checkpoints(run / CKPT_DIR, keep=read_json(run / STATE)["model"])
 
 
 # --- the driver side -----------------------------------------------------------------------------

@@ -14,12 +14,19 @@ from typing import Any
 
 import numpy as np
 
-from repro import adaptation, paths, stats
-from repro.cache import atomic_write_text
+from repro import paths
+from repro.analysis import adaptation, stats
+from repro.analysis.plots import (
+    FigureRanges,
+    FigureRuns,
+    SeedCurve,
+    load_curves,
+    load_ranges,
+)
 from repro.errors import ReproError
-from repro.plots import FigureRanges, FigureRuns, SeedCurve, load_curves, load_ranges
-from repro.cache import run_folders
-from repro.spec import LITERAL, Spec, load_profiles, load_spec
+from repro.files import atomic_write_text
+from repro.harness.cache import run_folders
+from repro.harness.spec import LITERAL, Spec, load_profiles, load_spec
 
 THRESHOLD_FRACTION = 0.8  # threshold = lowest start + 80% of the way to the best final reward
 SAME_TOL = 0.10  # "almost the same": final rewards within 10% of the figure's reward span
@@ -654,7 +661,6 @@ def write_report() -> None:
     """Judge every claim from the caches; write REPORT.md and REPORT.csv into paths.figures_dir()."""
     cache: dict[tuple[str, bool], Any] = {}
     by_profile = {profile: [(claim, judge(claim, cache, profile)) for claim in CLAIMS] for profile in judged_profiles()}
-    results = by_profile[LITERAL]
     figures = []
     for figure in dict.fromkeys(key[0] for key in cache if len(key) == 2):
         usable = [cache[figure, smoke] for smoke in (False, True) if cache[figure, smoke].usable]

@@ -5,7 +5,7 @@ Curves (Figs. 5-9): per curve, each complete seed's reward per episode (iteratio
 episode ended are dropped), smoothed by a trailing moving average, interpolated onto a common grid
 of training steps, averaged over seeds with a stratified-bootstrap 95% CI as a shaded band.
 Adaptation (Fig. 12): the feasible period and amplitude factors of every learned gait, read from
-repro.adaptation's range.csv files. Snapshots (Figs. 10/11): repro.render filmstrips of the first
+repro.analysis.adaptation's range.csv files. Snapshots (Figs. 10/11): repro.analysis.render filmstrips of the first
 complete seed of each gait. Runs that are missing, partial or corrupt are listed, never plotted.
 """
 
@@ -17,9 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from repro import adaptation, paths, stats
-from repro.cache import CONFIG_FILE, CURVE_FILE, POLICY_FILE, read_curve, read_json, run_commit, run_dir, run_state
-from repro.spec import CURVE_BY, PLOT_PANELS, RunConfig, Spec, expand
+from repro import paths
+from repro.analysis import adaptation, stats
+from repro.files import CONFIG_FILE, CURVE_FILE, POLICY_FILE, read_curve, read_json
+from repro.harness.cache import run_commit, run_dir, run_state
+from repro.harness.spec import CURVE_BY, PLOT_PANELS, RunConfig, Spec, expand
 
 FIG_SIZE_IN = (9.0, 5.6)
 DPI = 100  # with FIG_SIZE_IN: 900 x 560 px PNGs
@@ -412,7 +414,7 @@ def ranges_figure(spec: Spec, data: FigureRanges) -> Any:
 
 
 def _plot_snapshots(spec: Spec, smoke: bool) -> list[Path]:
-    """One repro.render filmstrip per gait, of the lowest-numbered complete seed's policy."""
+    """One repro.analysis.render filmstrip per gait, of the lowest-numbered complete seed's policy."""
     configs = expand(spec, smoke=smoke)
     written: list[Path] = []
     for gait in dict.fromkeys(c.gait for c in configs):
@@ -423,7 +425,9 @@ def _plot_snapshots(spec: Spec, smoke: bool) -> list[Path]:
             states_text = "; ".join(f"{name} ({state.describe()})" for name, state in states.items())
             print(f"{spec.figure} {gait}: no complete run to render: {states_text}")
             continue
-        from repro.render import render  # the simulator, only when there is a policy to show
+        from repro.analysis.render import (
+            render,  # the simulator, only when there is a policy to show
+        )
 
         out = paths.figures_dir() / f"{spec.figure}_{gait}{'_smoke' if smoke else ''}.png"
         out.parent.mkdir(parents=True, exist_ok=True)

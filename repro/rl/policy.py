@@ -8,8 +8,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from repro.env import InstructionEnv
 from repro.errors import ReproError
+from repro.sim.env import InstructionEnv
 
 DEFAULT_RUN = {"method": "INL", "k_b": 0.5, "reward": None, "action_origin": "range_middle"}  # no config.json beside it
 FEEDFORWARD_ONLY = {**DEFAULT_RUN, "k_b": 0.0}

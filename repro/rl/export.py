@@ -1,6 +1,6 @@
 """`repro export`: a trained policy as a TorchScript actor that needs torch alone, not this project.
 
-A policy.zip pickles the project's policy class (repro.train.InstructionPolicy), so
+A policy.zip pickles the project's policy class (repro.rl.train.InstructionPolicy), so
 `stable_baselines3.PPO.load` fails where repro is not installed. The export keeps what acting needs:
 the actor network, observation -> deterministic action (the Gaussian's mean), clipped to the action
 space [-1, 1] as SB3's `predict(obs, deterministic=True)` clips it. It takes a (n_obs,) or a

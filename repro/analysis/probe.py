@@ -32,11 +32,12 @@ import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
 from repro import paths
-from repro.cache import atomic_write_json, atomic_write_text, csv_text, run_key
 from repro.errors import ReproError
-from repro.worker import meta_base, single_torch_thread
-from repro.spec import RunConfig, expand, load_spec
-from repro.train import InstructionPPO, build_model, make_env
+from repro.files import atomic_write_json, atomic_write_text, csv_text
+from repro.harness.cache import run_key
+from repro.harness.spec import RunConfig, expand, load_spec
+from repro.harness.worker import meta_base, single_torch_thread
+from repro.rl.train import InstructionPPO, build_model, make_env
 
 COLUMNS = ("step", "epoch", "minibatch", "mean_abs_action_change", "kl", "outside_clip",
            "actor_grad_norm", "critic_grad_norm", "grad_scale", "action_std")

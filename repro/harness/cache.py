@@ -7,14 +7,11 @@ instead of silently reusing a stale result, while a refactor or a comment retrai
 Ctrl-C or kill -9 leaves either the old file or the new one, never half of one.
 """
 
-import csv
 import fcntl
 import hashlib
-import io
 import json
 import os
 import shutil
-import tempfile
 import time
 import zipfile
 from collections.abc import Callable, Iterator
@@ -29,7 +26,23 @@ from typing import Any
 from repro import paths
 from repro.behaviour import BASELINES, BEHAVIOUR
 from repro.errors import ReproError
-from repro.spec import RunConfig
+from repro.files import (
+    CKPT_DIR,
+    CKPT_STATE,
+    CONFIG_FILE,
+    CURVE_FILE,
+    LOCK_FILE,
+    META_FILE,
+    POLICY_FILE,
+    PROGRESS_FILE,
+    atomic_write_bytes,
+    atomic_write_json,
+    atomic_write_text,
+    parse_curve,
+    read_curve,
+    read_json,
+)
+from repro.harness.spec import RunConfig
 from repro.tomlfile import read_toml
 
 LABELS = ("figure", "name", "variant", "profile")  # RunConfig fields that name a run, not how it trains
@@ -37,50 +50,9 @@ LABELS = ("figure", "name", "variant", "profile")  # RunConfig fields that name 
 PROSE_KEYS = ("description", "design", "hung_lift_cm")  # robot and gait keys that change no number: text, and
 # the foot lift a test expects of a gait
 LIBRARIES = ("torch", "pybullet", "stable_baselines3", "gymnasium", "numpy")
-INTEGER_CURVE_COLUMNS = ("timesteps", "episodes", "failures")
-CURVE_COLUMNS = ("timesteps", "ep_rew_mean", "ep_rew_std", "ep_len_mean", "episodes", "failures", "wall_s", "steps_per_s")
-CONFIG_FILE, META_FILE, CURVE_FILE, PROGRESS_FILE = "config.json", "meta.json", "curve.csv", "progress.json"
-POLICY_FILE, CKPT_DIR, CKPT_STATE, LOCK_FILE = "policy.zip", "ckpt", "state.json", ".lock"
 RUN_MARKERS = (LOCK_FILE, META_FILE, CURVE_FILE, CKPT_DIR, POLICY_FILE)  # a folder with any of these is a run
 PARSE_ERRORS = (ValueError, KeyError, TypeError, OSError, zipfile.BadZipFile)  # what a damaged run file raises
 LOCK_PATIENCE_S = 0.5  # a `repro status` probe holds a lock for microseconds; don't mistake it for a run
-_UMASK = os.umask(0o022)  # read once (os.umask can only be read by setting it), then restored
-os.umask(_UMASK)
-
-
-# --- atomic writes -------------------------------------------------------------------------------
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write `path` whole or not at all: a temp file in the same folder, fsync, then os.replace."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes files private; results are for everyone to read
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    atomic_write_bytes(path, text.encode("utf-8"))
-
-
-def atomic_write_json(path: Path, obj: Any) -> None:
-    atomic_write_text(path, json.dumps(obj, indent=2) + "\n")
-
-
-def csv_text(rows: list[dict[str, Any]], columns: tuple[str, ...]) -> str:
-    """Rows as CSV text with a header, for writing whole with atomic_write_text."""
-    out = io.StringIO()
-    writer = csv.DictWriter(out, fieldnames=columns, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    return out.getvalue()
 
 
 # --- keys ---------------------------------------------------------------------------------------
@@ -117,7 +89,7 @@ def data_content(config: RunConfig) -> dict[str, Any]:
     """The parsed data this run reads: its robot table, its URDF's bytes (PyBullet parses those),
     its gait and its reward mix. A comment, a reordering or another robot's, gait's or mix's edit
     leaves it as it is."""
-    from repro.robots import load_robot
+    from repro.sim.robots import load_robot
 
     robot = load_robot(config.robot)
     mixes = read_toml(paths.DATA_DIR / "rewards.toml")
@@ -187,40 +159,6 @@ def run_dir(config: RunConfig, key: str | None = None) -> Path:
 
 
 # --- reading run files ---------------------------------------------------------------------------
-
-def read_curve(path: Path) -> list[dict[str, float | int]]:
-    """A curve.csv's rows as numbers; ValueError if it is truncated or malformed (a corrupt file)."""
-    return parse_curve(path.read_text(encoding="utf-8"))
-
-
-def parse_curve(text: str) -> list[dict[str, float | int]]:
-    """read_curve on text already read, so that roll_back can try the text without its torn line."""
-    if text and not text.endswith("\n"):
-        raise ValueError("last line is cut off")
-    reader = csv.reader(text.splitlines())
-    header = next(reader, None)
-    if header is None or any(column not in header for column in CURVE_COLUMNS):
-        raise ValueError(f"header {header} lacks columns {', '.join(CURVE_COLUMNS)}")
-    rows, last = [], 0.0
-    for line, fields in enumerate(reader, start=2):
-        if len(fields) != len(header):
-            raise ValueError(f"line {line} has {len(fields)} fields, header has {len(header)}")
-        try:
-            row = {column: int(value) if column in INTEGER_CURVE_COLUMNS else float(value)
-                   for column, value in zip(header, fields)}
-        except ValueError:
-            raise ValueError(f"line {line} has a non-number: {fields}") from None
-        if not row["timesteps"] > last:
-            raise ValueError(f"line {line}: timesteps {row['timesteps']:g} do not increase")
-        last = row["timesteps"]
-        rows.append(row)
-    return rows
-
-
-def read_json(path: Path) -> Any:
-    """Parsed JSON; ValueError (json.JSONDecodeError) if the file is not JSON."""
-    return json.loads(path.read_text(encoding="utf-8"))
-
 
 def run_commit(folder: Path) -> str | None:
     """The run's git commit (10 hex digits, '+dirty' if the tree had edits), from its meta.json;

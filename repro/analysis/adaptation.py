@@ -17,8 +17,16 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from repro import paths
-from repro.cache import CONFIG_FILE, POLICY_FILE, atomic_write_json, atomic_write_text, csv_text, read_json, run_dir, run_state
-from repro.spec import RunConfig
+from repro.files import (
+    CONFIG_FILE,
+    POLICY_FILE,
+    atomic_write_json,
+    atomic_write_text,
+    csv_text,
+    read_json,
+)
+from repro.harness.cache import run_dir, run_state
+from repro.harness.spec import RunConfig
 
 KNOBS = ("period", "amplitude")
 UP, DOWN, MAX_FACTOR, MIN_FACTOR = 1.25, 0.8, 5.0, 0.1
@@ -44,8 +52,8 @@ class Episode:
 
 def evaluate(policy, config: RunConfig, knob: str, factor: float, steps: int) -> Episode:
     """One deterministic episode of `policy` with the feedforward knob scaled by `factor`."""
-    from repro.env import InstructionEnv
-    from repro.evaluate import run_episode
+    from repro.analysis.evaluate import run_episode
+    from repro.sim.env import InstructionEnv
 
     scale = {"period_scale": factor} if knob == "period" else {"amplitude_scale": factor}
     env = InstructionEnv(config.gait, method=config.method, k_b=config.k_b, reward=config.reward, max_steps=steps,
@@ -179,7 +187,7 @@ def evaluate_runs(configs: list[RunConfig], jobs: int) -> Iterator[tuple[RunConf
         for config in configs:
             yield config, evaluate_run(config)
         return
-    from repro.worker import single_torch_thread
+    from repro.harness.worker import single_torch_thread
 
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:  # spawn-context workers start on submit, inheriting the ignored SIGINT

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from repro.errors import ReproError
-from repro.feedforward import action_to_angle
+from repro.sim.feedforward import action_to_angle
 from repro.tomlfile import closest
 
 FILTER_KEEP = 0.9  # Eq. (6): a_fb = 0.9 a_fb_last + 0.1 a_nn

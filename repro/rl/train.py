@@ -26,16 +26,22 @@ from stable_baselines3.common.utils import explained_variance
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from torch.nn import functional as F
 
-from repro.cache import (
+from repro.errors import ReproError, TrainingDiverged
+from repro.files import (
+    CKPT_DIR,
+    CKPT_STATE,
     CURVE_COLUMNS,
+    CURVE_FILE,
+    POLICY_FILE,
+    PROGRESS_FILE,
     atomic_write_bytes,
     atomic_write_json,
     atomic_write_text,
     csv_text,
+    prune_checkpoints,
     read_curve,
 )
-from repro.env import InstructionEnv
-from repro.errors import ReproError, TrainingDiverged
+from repro.sim.env import InstructionEnv
 
 ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "silu": torch.nn.SiLU, "elu": torch.nn.ELU}
 
@@ -264,7 +270,7 @@ def make_env(config: Any) -> DummyVecEnv:
 
 def build_model(config: Any, env: DummyVecEnv, tb_dir: Path) -> InstructionPPO:
     """The paper's PPO (Section IV.C); settings come from config.ppo (repro/data/ppo.toml + spec),
-    already validated by repro.spec (choices, ranges, buffer_size a multiple of n_envs)."""
+    already validated by repro.harness.spec (choices, ranges, buffer_size a multiple of n_envs)."""
     ppo = config.ppo
     n_envs = int(ppo["n_envs"])
     lr = float(ppo["learning_rate"])
@@ -352,8 +358,8 @@ class _CurveAndCheckpoints(BaseCallback):
             save_checkpoint(self.run_dir, self.model, self.rows)
             self.last_ckpt_steps = steps
         else:
-            atomic_write_text(self.run_dir / "curve.csv", csv_text(self.rows, CURVE_COLUMNS))
-        atomic_write_json(self.run_dir / "progress.json", {
+            atomic_write_text(self.run_dir / CURVE_FILE, csv_text(self.rows, CURVE_COLUMNS))
+        atomic_write_json(self.run_dir / PROGRESS_FILE, {
             "timesteps": steps, "total": int(self.config.steps),
             "steps_per_s": self.rows[-1]["steps_per_s"], "time": time.time(),
         })
@@ -373,27 +379,25 @@ def _check_finite(model: PPO) -> None:
 
 def save_checkpoint(run_dir: Path, model: PPO, rows: list[dict[str, Any]]) -> None:
     """Model file first, then the pointer that names it; a crash between leaves the old pair valid."""
-    ckpt = run_dir / "ckpt"
+    ckpt = run_dir / CKPT_DIR
     ckpt.mkdir(exist_ok=True)
     steps = int(model.num_timesteps)
     buffer = io.BytesIO()
     model.save(buffer)
     atomic_write_bytes(ckpt / f"model_{steps}.zip", buffer.getvalue())
-    atomic_write_text(run_dir / "curve.csv", csv_text(rows, CURVE_COLUMNS))
-    atomic_write_json(ckpt / "state.json", {"timesteps": steps, "rows": len(rows), "model": f"model_{steps}.zip"})
-    for old in ckpt.glob("model_*.zip"):
-        if old.name != f"model_{steps}.zip":
-            old.unlink()
+    atomic_write_text(run_dir / CURVE_FILE, csv_text(rows, CURVE_COLUMNS))
+    atomic_write_json(ckpt / CKPT_STATE, {"timesteps": steps, "rows": len(rows), "model": f"model_{steps}.zip"})
+    prune_checkpoints(ckpt, keep=f"model_{steps}.zip")
 
 
 def _resume(run_dir: Path, env: DummyVecEnv) -> tuple[InstructionPPO | None, list[dict[str, Any]], str]:
     """Load the last checkpoint and the curve rows it belongs to; later rows are rolled back."""
-    state_path = run_dir / "ckpt" / "state.json"
-    rows: list[dict[str, Any]] = read_curve(run_dir / "curve.csv") if (run_dir / "curve.csv").exists() else []
+    state_path = run_dir / CKPT_DIR / CKPT_STATE
+    rows: list[dict[str, Any]] = read_curve(run_dir / CURVE_FILE) if (run_dir / CURVE_FILE).exists() else []
     if not state_path.exists():
         return None, [], "fresh start" if not rows else f"no checkpoint: discarded {len(rows)} curve rows"
     state = json.loads(state_path.read_text())
-    model = InstructionPPO.load(run_dir / "ckpt" / state["model"], env=env, device="cpu")
+    model = InstructionPPO.load(run_dir / CKPT_DIR / state["model"], env=env, device="cpu")
     kept = [r for r in rows if int(r["timesteps"]) <= state["timesteps"]]
     if len(kept) != state["rows"]:
         raise ReproError(
@@ -427,7 +431,7 @@ def train(config: Any, run_dir: Path) -> str:
             model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=False, tb_log_name="ppo")
             if callback.pending:
                 callback.finish_iteration()
-        save_policy(model, run_dir / "policy.zip")
+        save_policy(model, run_dir / POLICY_FILE)
         return note
     finally:
         env.close()

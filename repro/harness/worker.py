@@ -22,12 +22,27 @@ from pathlib import Path
 from typing import Any
 
 from repro import paths
-from repro.cache import (
-    CKPT_DIR, CONFIG_FILE, CURVE_FILE, FINISHED, META_FILE, POLICY_FILE, PROGRESS_FILE, RunBusy, atomic_write_json,
-    config_record, library_versions, read_json, roll_back, run_lock, run_state,
-)
 from repro.errors import ReproError, TrainingDiverged
-from repro.spec import RunConfig
+from repro.files import (
+    CKPT_DIR,
+    CONFIG_FILE,
+    CURVE_FILE,
+    META_FILE,
+    POLICY_FILE,
+    PROGRESS_FILE,
+    atomic_write_json,
+    read_json,
+)
+from repro.harness.cache import (
+    FINISHED,
+    RunBusy,
+    config_record,
+    library_versions,
+    roll_back,
+    run_lock,
+    run_state,
+)
+from repro.harness.spec import RunConfig
 
 LOG_FILE = "worker.log"  # the run's stdout/stderr (library banners, warnings): kept off the live display
 # --force removes these first-to-last: once the policy and meta are gone the run is no longer done,
@@ -163,7 +178,7 @@ def _attempt(config: RunConfig, run: Path, meta_base: dict, outcome: dict, resum
         _worker["in_run"] = True
         if _worker["interrupted"]:  # Ctrl-C came while this attempt was set up: it must not train to the end
             raise KeyboardInterrupt
-        from repro.train import train
+        from repro.rl.train import train
 
         note = train(config, run)
     except KeyboardInterrupt:

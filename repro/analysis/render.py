@@ -1,6 +1,6 @@
 """Pictures of a gait on the ground: a filmstrip PNG like the paper's Figs. 10/11, optionally a GIF/MP4.
 
-Side view from the camera the env's rgb_array mode uses (repro.camera: PyBullet's TinyRenderer in
+Side view from the camera the env's rgb_array mode uses (repro.sim.camera: PyBullet's TinyRenderer in
 DIRECT mode, no display needed; ~40 ms a frame, so never on the training path). Files go to
 paper_figures/ (REPRO_FIGURES) unless `out` says where, never to the current directory.
 Without a policy the robot plays the feedforward alone (k_b = 0); with a policy.zip it plays the
@@ -17,13 +17,13 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from repro import paths
-from repro.camera import FRAME_H, FRAME_W, Camera
-from repro.env import InstructionEnv
+from repro.analysis.gait_plot import settle_s
 from repro.errors import ReproError
-from repro.feedforward import load_gait
-from repro.gait_plot import settle_s
-from repro.policy import load_policy, run_settings
-from repro.robots import CONTROL_DT_S
+from repro.rl.policy import load_policy, run_settings
+from repro.sim.camera import FRAME_H, FRAME_W, Camera
+from repro.sim.env import InstructionEnv
+from repro.sim.feedforward import load_gait
+from repro.sim.robots import CONTROL_DT_S
 
 LABEL_PX = 18  # a caption band above each filmstrip frame, so captions never touch the picture
 FILMSTRIP_FRAMES = 8

@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from repro import paths
-from repro.action import ACTION_ORIGINS
 from repro.errors import ReproError
+from repro.sim.action import ACTION_ORIGINS
 from repro.tomlfile import check_keys, closest, expect_number, read_toml
 
 PPO_FILE = paths.DATA_DIR / "ppo.toml"
@@ -27,7 +27,7 @@ FEEDBACK_ONLY_K_B = 1.0
 K_B_RANGE = (0.0, 2.0)  # paper Sec. IV.C: a_ff and a_fb are both in [-1, 1], so k_b in [0, 2]
 CURVE_BY = ("method", "k_b", "gait", "variant")
 # curves figures: the panels `[plot] panels` may list (drawn top to bottom in its order), each with
-# the SeedCurve field it draws and its y-axis label; repro/plots.py draws from this table alone
+# the SeedCurve field it draws and its y-axis label; repro/analysis/plots.py draws from this table alone
 PLOT_PANELS: dict[str, tuple[str, str]] = {
     "reward": ("reward", "reward per episode"),
     "episode_length": ("ep_len", "episode length (steps)"),
@@ -64,7 +64,7 @@ _PPO_RANGES: dict[str, tuple[float | None, float | None]] = {
     "adam_eps": (1e-12, 1.0),
     "action_mean_scale": (1e-3, 1e3),
 }
-# Values repro/train.py can build (it may import this table so that the two never disagree).
+# Values repro/rl/train.py can build (it may import this table so that the two never disagree).
 PPO_CHOICES: dict[str, tuple[Any, ...]] = {
     "lr_schedule": ("constant", "linear"),
     "activation": ("tanh", "relu", "silu", "elu"),
@@ -372,13 +372,13 @@ def _one_of(where: str, key: str, value: Any, names: Sequence[str]) -> str:
 
 
 def _robot(where: str, value: Any) -> str:
-    from repro.robots import robot_names
+    from repro.sim.robots import robot_names
 
     return _one_of(where, "robot", value, robot_names())
 
 
 def _gaits(where: str, value: Any, robot: str) -> tuple[str, ...]:
-    from repro.feedforward import gait_names, load_gait
+    from repro.sim.feedforward import gait_names, load_gait
 
     gaits = _string_list(where, "gaits", value, gait_names())
     for gait in gaits:
@@ -396,7 +396,7 @@ def _gaits(where: str, value: Any, robot: str) -> tuple[str, ...]:
 
 
 def _reward(where: str, value: Any) -> str:
-    from repro.rewards import mix_names
+    from repro.sim.rewards import mix_names
 
     return _one_of(where, "reward", value, mix_names())
 
@@ -571,7 +571,7 @@ def expand(spec: Spec, smoke: bool = False, seeds: int | None = None) -> list[Ru
     if seeds is not None:
         n_seeds = seeds
     variants = spec.variants or (Variant("", spec.ppo, spec.smoke.ppo),)
-    from repro.feedforward import load_gait
+    from repro.sim.feedforward import load_gait
 
     runs = []
     profile = spec.profile or Profile(LITERAL, "", ACTION_ORIGINS[0], {})

@@ -2,7 +2,7 @@
 
 A training curve is the return of the exploring policy; what a run learned is its policy's mean
 action, played without noise (or, with `noise`, with the policy's own exploration). This replays
-each complete run of a curves spec with `repro.evaluate` (the run's method, k_b and reward mix from
+each complete run of a curves spec with `repro.analysis.evaluate` (the run's method, k_b and reward mix from
 its config.json) and each gait's feedforward alone for reference, prints one line per episode
 and a line per curve (seed means), and writes results/replays/<figure>[_smoke][_noise].csv with a
 .json beside it (command, commit, library versions, and the key and commit of every run replayed).
@@ -16,10 +16,11 @@ from pathlib import Path
 import numpy as np
 
 from repro import paths
-from repro.cache import POLICY_FILE, atomic_write_json, atomic_write_text, csv_text, run_commit, run_dir, run_key, run_state
+from repro.analysis.evaluate import Episode, evaluate
 from repro.errors import ReproError
-from repro.evaluate import Episode, evaluate
-from repro.spec import RunConfig, Spec, expand
+from repro.files import POLICY_FILE, atomic_write_json, atomic_write_text, csv_text
+from repro.harness.cache import run_commit, run_dir, run_key, run_state
+from repro.harness.spec import RunConfig, Spec, expand
 
 FEEDFORWARD = "feedforward alone"
 COLUMNS = ("curve", "run", "seed", "episode", "length", "fell", "return", "return_per_step", "distance_m",
@@ -95,7 +96,7 @@ def summary(replays: list[Replay]) -> list[str]:
 
 def write(spec: Spec, replays: list[Replay], smoke: bool, noise: bool) -> Path:
     """results/replays/<figure>[_smoke][_noise].csv, one row per episode, and its .json."""
-    from repro.worker import meta_base
+    from repro.harness.worker import meta_base
 
     name = f"{spec.figure}{'_smoke' if smoke else ''}{'_noise' if noise else ''}"
     out = paths.results_dir() / "replays" / f"{name}.csv"

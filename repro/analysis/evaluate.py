@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from repro.env import InstructionEnv
 from repro.errors import ReproError
-from repro.policy import DEFAULT_RUN, load_policy, run_settings
+from repro.rl.policy import DEFAULT_RUN, load_policy, run_settings
+from repro.sim.env import InstructionEnv
 
 UNTRAINED = DEFAULT_RUN  # --noise without a policy: INL at k_b 0.5, as every INL run starts
 
@@ -88,7 +88,7 @@ def evaluate(gait: str, policy: Path | None = None, episodes: int = 1, noise: bo
             def act(obs: np.ndarray) -> np.ndarray:
                 return model.predict(obs, deterministic=not noise)[0]
         elif noise:
-            from repro.spec import load_ppo_defaults
+            from repro.harness.spec import load_ppo_defaults
 
             std = float(np.exp(load_ppo_defaults()["log_std_init"])) if std is None else std
             rng = np.random.default_rng(0)

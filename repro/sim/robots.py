@@ -13,7 +13,14 @@ import numpy as np
 
 from repro import paths
 from repro.errors import ReproError
-from repro.tomlfile import check_keys, closest, expect_names, expect_number, expect_string, read_toml
+from repro.tomlfile import (
+    check_keys,
+    closest,
+    expect_names,
+    expect_number,
+    expect_string,
+    read_toml,
+)
 
 _ROBOT_KEYS = {
     "name", "description", "urdf", "kp_nm_per_rad", "kd_nms_per_rad", "torque_limit_nm",
