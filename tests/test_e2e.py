@@ -1,4 +1,4 @@
-"""Every figure's smoke variant end to end through the real CLI (issue 4's CI requirement):
+"""Every figure's smoke variant end to end through the real CLI (what CI runs):
 `repro run all` trains figs. 5-9 once (figs. 10-12 use the fig8/fig9 runs; fig12 then measures
 their ranges), `repro plot all --smoke` draws figs. 5-12 (the fig10/fig11 filmstrips render the
 smoke policies), and a second `repro run` is a cache hit that changes no file. The runs are trained once per module.

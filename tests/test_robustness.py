@@ -1,4 +1,4 @@
-"""Robustness (issue 7): bad input, crashes, concurrent use, numerical failure.
+"""Robustness: bad input, crashes, concurrent use, numerical failure.
 
 Each guarantee of docs/robustness.md is tested the way a user or a crash meets it: the real CLI in
 a fresh process, real kill -9s, real training. Spec-file cases live in test_spec.py (the BAD table).

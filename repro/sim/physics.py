@@ -46,7 +46,7 @@ class Simulation:
         p.setPhysicsEngineParameter(
             fixedTimeStep=robot.physics_dt_s,
             numSubSteps=0,
-            deterministicOverlappingPairs=1,  # makes restoreState bit-exact (notes)
+            deterministicOverlappingPairs=1,  # makes restoreState bit-exact (without it resets differ by 1e-6..1e-4)
             enableConeFriction=0,
             physicsClientId=c,
         )
