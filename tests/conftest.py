@@ -11,25 +11,6 @@ import pytest
 
 from repro.paths import ROOT
 
-# One INL biped stepping run; its [smoke] block sets the steps (format it with steps=N).
-SPEC = """\
-title = "one biped stepping run"
-kind = "curves"
-robot = "biped"
-gaits = ["biped_stepping"]
-methods = ["INL"]
-k_b = [0.5]
-steps = 1_000_000
-
-[smoke]
-steps = {steps}
-
-[smoke.ppo]
-buffer_size = 1024
-batch_size = 256
-n_envs = 1  # as in the experiments' smoke blocks: every rollout ends an episode, no NaN curve rows
-"""
-
 
 @pytest.fixture(autouse=True)
 def _isolated_outputs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -8,10 +8,10 @@ import signal
 import subprocess
 import sys
 import textwrap
-import zipfile
 from pathlib import Path
 
 import pytest
+from helpers import CONFIG, CURVE_HEADER, curve_text, run_folder, write_zip
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -30,10 +30,6 @@ from repro.harness.cache import (
 )
 from repro.harness.spec import expand, load_spec
 from repro.paths import ROOT
-
-CONFIG = expand(load_spec("fig7"), smoke=True)[0]
-CURVE_HEADER = "timesteps,ep_rew_mean,ep_rew_std,ep_len_mean,episodes,failures,wall_s,steps_per_s\n"
-
 
 # --- keys ----------------------------------------------------------------------------------------
 
@@ -253,33 +249,14 @@ def test_kill_9_during_writes_never_leaves_half_a_file(tmp_path: Path) -> None:
 
 # --- run states ----------------------------------------------------------------------------------
 
-def _curve(rows: int) -> str:
-    return CURVE_HEADER + "".join(f"{1024 * i},1.5,0.5,100.0,3,0,{i}.0,1000.0\n" for i in range(1, rows + 1))
-
-
-def _zip(path: Path) -> None:
-    with zipfile.ZipFile(path, "w") as archive:
-        archive.writestr("policy.pth", b"weights" * 100)
-
-
-def _run_folder(tmp_path: Path, **files: str) -> Path:
-    folder = tmp_path / "fig7" / "run-0123456789ab"
-    folder.mkdir(parents=True)
-    (folder / "config.json").write_text(json.dumps({"config": CONFIG.to_dict()}))
-    for name, text in files.items():
-        (folder / name.replace("__", "/")).parent.mkdir(parents=True, exist_ok=True)
-        (folder / name.replace("__", "/")).write_text(text)
-    return folder
-
-
 def test_missing(tmp_path: Path) -> None:
     assert run_state(tmp_path / "nope").state == "missing"
-    assert run_state(_run_folder(tmp_path, **{"meta.json": '{"status": "running"}'})).state == "missing"
+    assert run_state(run_folder(tmp_path, **{"meta.json": '{"status": "running"}'})).state == "missing"
 
 
 def test_done_needs_complete_meta_and_curve_not_the_policy_git_does_not_keep(tmp_path: Path) -> None:
-    folder = _run_folder(tmp_path, **{"meta.json": '{"status": "running"}', "curve.csv": _curve(2)})
-    _zip(folder / "policy.zip")
+    folder = run_folder(tmp_path, **{"meta.json": '{"status": "running"}', "curve.csv": curve_text(2)})
+    write_zip(folder / "policy.zip")
     assert run_state(folder).describe() == f"partial at 2,048 of {CONFIG.steps:,} steps"
     (folder / "meta.json").write_text('{"status": "complete"}')
     state = run_state(folder)
@@ -289,10 +266,10 @@ def test_done_needs_complete_meta_and_curve_not_the_policy_git_does_not_keep(tmp
 
 
 def test_partial_steps_from_curve_or_checkpoint(tmp_path: Path) -> None:
-    folder = _run_folder(tmp_path, **{"meta.json": '{"status": "interrupted"}', "curve.csv": _curve(3)})
+    folder = run_folder(tmp_path, **{"meta.json": '{"status": "interrupted"}', "curve.csv": curve_text(3)})
     assert run_state(folder).describe() == f"partial at 3,072 of {CONFIG.steps:,} steps (interrupted)"
     (folder / "ckpt").mkdir()
-    _zip(folder / "ckpt" / "model_4096.zip")
+    write_zip(folder / "ckpt" / "model_4096.zip")
     (folder / "ckpt" / "state.json").write_text('{"timesteps": 4096, "rows": 4, "model": "model_4096.zip"}')
     assert run_state(folder).steps == 4096
 
@@ -300,10 +277,10 @@ def test_partial_steps_from_curve_or_checkpoint(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("files", "problem"),
     [
-        ({"curve.csv": _curve(3)[:-9]}, "curve.csv: last line is cut off"),
-        ({"curve.csv": _curve(3)[:-9] + "\n"}, "curve.csv: line 4 has"),
+        ({"curve.csv": curve_text(3)[:-9]}, "curve.csv: last line is cut off"),
+        ({"curve.csv": curve_text(3)[:-9] + "\n"}, "curve.csv: line 4 has"),
         ({"curve.csv": "timesteps\n1024\n"}, "curve.csv: header"),
-        ({"curve.csv": _curve(1) + _curve(1).splitlines()[1] + "\n"}, "do not increase"),
+        ({"curve.csv": curve_text(1) + curve_text(1).splitlines()[1] + "\n"}, "do not increase"),
         ({"meta.json": '{"status": "comp'}, "meta.json"),
         ({"progress.json": ""}, "progress.json"),
         ({"policy.zip": "PK\x03\x04 truncated"}, "policy.zip"),
@@ -311,14 +288,14 @@ def test_partial_steps_from_curve_or_checkpoint(tmp_path: Path) -> None:
     ],
 )
 def test_corrupt_files_are_reported(tmp_path: Path, files: dict[str, str], problem: str) -> None:
-    state = run_state(_run_folder(tmp_path, **files))
+    state = run_state(run_folder(tmp_path, **files))
     assert state.state == "corrupt"
     assert problem in state.describe()
 
 
 def test_a_truncated_real_zip_is_corrupt(tmp_path: Path) -> None:
-    folder = _run_folder(tmp_path, **{"meta.json": '{"status": "complete"}', "curve.csv": _curve(1)})
-    _zip(folder / "policy.zip")
+    folder = run_folder(tmp_path, **{"meta.json": '{"status": "complete"}', "curve.csv": curve_text(1)})
+    write_zip(folder / "policy.zip")
     data = (folder / "policy.zip").read_bytes()
     (folder / "policy.zip").write_bytes(data[: len(data) // 2])
     assert run_state(folder).state == "corrupt"
@@ -359,8 +336,8 @@ def test_a_twin_is_a_finished_run_with_the_whole_key_never_a_range_folder_named_
         return path
 
     folder("fig12", key, **{"range.csv": "factor,fell\n1.0,0\n"})  # fig12's output for that run: not a run
-    folder("other", key[:12] + "d" * 52, **{"meta.json": '{"status": "complete"}', "curve.csv": _curve(2)})
-    unfinished = folder("fig6", key, **{"meta.json": '{"status": "running"}', "curve.csv": _curve(1)})
+    folder("other", key[:12] + "d" * 52, **{"meta.json": '{"status": "complete"}', "curve.csv": curve_text(2)})
+    unfinished = folder("fig6", key, **{"meta.json": '{"status": "running"}', "curve.csv": curve_text(1)})
     assert find_twin(here, key) is None  # same 12 characters, other key; unfinished; a range folder
     (unfinished / "meta.json").write_text('{"status": "complete"}')
     assert find_twin(here, key) == unfinished
@@ -368,6 +345,6 @@ def test_a_twin_is_a_finished_run_with_the_whole_key_never_a_range_folder_named_
 
 
 def test_remove_run_leaves_nothing_behind(tmp_path: Path) -> None:
-    folder = _run_folder(tmp_path, **{"curve.csv": _curve(1)})
+    folder = run_folder(tmp_path, **{"curve.csv": curve_text(1)})
     remove_run(folder)
     assert list(folder.parent.iterdir()) == []

@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import SPEC
+from helpers import SPEC, start_and_wait_for_a_checkpoint
 
 from repro.analysis.plots import load_curves
 from repro.harness.cache import run_dir, run_state
@@ -72,29 +72,12 @@ def test_gait_list_names_robot_period_and_reward(repro) -> None:
     assert any(line.split() == ["biped_hop", "biped", "0.60s", "hop_pronk"] for line in result.stdout.splitlines())
 
 
-def _start_and_wait_for_a_checkpoint(spec: Path, folder: Path) -> subprocess.Popen:
-    """`repro run SPEC --smoke` in its own session (a terminal's process group), once it checkpointed."""
-    runner = subprocess.Popen(
-        [sys.executable, "-m", "repro.cli", "run", str(spec), "--smoke", "--jobs", "1"], cwd=ROOT,
-        env=dict(os.environ, PYTHONPATH=str(ROOT)), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        start_new_session=True,
-        # a terminal's Ctrl-C reaches a foreground job; a suite started in the background (`cmd &`)
-        # inherits SIGINT ignored, which Python keeps, so give the child the default disposition
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-    )
-    deadline = time.monotonic() + 120
-    while not ((folder / "ckpt" / "state.json").exists() and (folder / "curve.csv").exists()):
-        assert time.monotonic() < deadline and runner.poll() is None, "no checkpoint before the run ended"
-        time.sleep(0.05)
-    return runner
-
-
 @pytest.mark.slow  # starts the CLI in a subprocess
 def test_ctrl_c_stops_records_interrupted_and_says_how_to_resume(tmp_path: Path) -> None:
     spec = tmp_path / "ctrlc.toml"
     spec.write_text(SPEC.format(steps=102400))  # long: Ctrl-C must land mid-run even on a loaded machine
     folder = run_dir(expand(load_spec(str(spec)), smoke=True)[0])
-    runner = _start_and_wait_for_a_checkpoint(spec, folder)
+    runner = start_and_wait_for_a_checkpoint(spec, folder)
     os.killpg(runner.pid, signal.SIGINT)  # what Ctrl-C on a terminal does
     out, err = runner.communicate(timeout=120)
     assert runner.returncode == 130
@@ -108,7 +91,7 @@ def test_a_worker_whose_launcher_is_killed_stops_its_run_cleanly_and_exits(tmp_p
     spec = tmp_path / "orphan.toml"
     spec.write_text(SPEC.format(steps=102400))
     folder = run_dir(expand(load_spec(str(spec)), smoke=True)[0])
-    runner = _start_and_wait_for_a_checkpoint(spec, folder)
+    runner = start_and_wait_for_a_checkpoint(spec, folder)
     worker = json.loads((folder / "meta.json").read_text())["pid"]
     assert worker != runner.pid
     os.kill(runner.pid, signal.SIGKILL)

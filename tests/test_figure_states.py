@@ -3,8 +3,7 @@
 import json
 from pathlib import Path
 
-from conftest import SPEC
-from test_plots import write_run
+from helpers import SPEC, write_run
 
 from repro.files import CURVE_FILE
 from repro.harness.cache import run_dir

@@ -1,66 +1,28 @@
 """Figures from synthetic run folders written the way the trainer writes them, in a tmp results dir."""
 
-import io
-import math
 import os
 import struct
 import subprocess
 import sys
 import time
 import types
-import zipfile
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import CURVE_HEADER, ramp, rows, write_range, write_run
 
 from repro import paths
 from repro.analysis import adaptation, plots
 from repro.files import (
-    CONFIG_FILE,
     CURVE_FILE,
-    META_FILE,
     POLICY_FILE,
-    atomic_write_bytes,
-    atomic_write_json,
     atomic_write_text,
 )
 from repro.harness.cache import run_dir
 from repro.harness.spec import RunConfig, expand, load_spec
 from repro.paths import ROOT
-
-CURVE_HEADER = "timesteps,ep_rew_mean,ep_rew_std,ep_len_mean,episodes,failures,wall_s,steps_per_s\n"
-COMMIT = "0123456789abcdef0123456789abcdef01234567"
-
-
-def write_run(config: RunConfig, rewards: Sequence[float], lengths: Sequence[float] | None = None) -> Path:
-    """A complete run folder: config, meta (complete), one curve row per PPO iteration, a policy zip."""
-    folder = run_dir(config)
-    folder.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(folder / CONFIG_FILE, {"config": config.to_dict()})
-    atomic_write_json(folder / META_FILE, {"status": "complete", "git_commit": COMMIT, "git_dirty": False})
-    lengths = [1000.0] * len(rewards) if lengths is None else lengths
-    step = config.ppo["buffer_size"]
-    rows = [f"{(i + 1) * step},{r},1.0,{n},4,0,{i},1000" for i, (r, n) in enumerate(zip(rewards, lengths))]
-    atomic_write_text(folder / CURVE_FILE, CURVE_HEADER + "\n".join(rows) + "\n")
-    buffer = io.BytesIO()
-    with zipfile.ZipFile(buffer, "w") as archive:
-        archive.writestr("policy.pth", b"weights")
-    atomic_write_bytes(folder / POLICY_FILE, buffer.getvalue())
-    return folder
-
-
-def rows(config: RunConfig) -> int:
-    """How many curve rows a run of this length logs (one per buffer, the last one may overshoot)."""
-    return math.ceil(config.steps / config.ppo["buffer_size"])
-
-
-def ramp(n: int, top: float, tau: float, start: float = 0.0, seed: int = 0, noise: float = 5.0) -> list[float]:
-    """start -> top with time constant tau (in rows), plus a little seeded noise."""
-    i = np.arange(n)
-    rng = np.random.default_rng(seed)
-    return list(start + (top - start) * (1 - np.exp(-i / tau)) + rng.normal(0, noise, n))
 
 
 def write_figure(figure: str, curve: Callable[[RunConfig], list[float]], smoke: bool = False,
@@ -244,20 +206,6 @@ def test_cli_plot_unknown_figure_exits_2(repro) -> None:
 
 
 # --- Fig. 12 -------------------------------------------------------------------------------------
-
-def write_range(config: RunConfig, period: tuple[float, float], amplitude: tuple[float, float],
-                settings: dict | None = None) -> Path:
-    """range.csv + config.json as repro.analysis.adaptation writes them, for one source run."""
-    out = adaptation.output_dir(run_dir(config))
-    out.mkdir(parents=True, exist_ok=True)
-    lines = ["knob,low,high,gait,robot,source_run,smoke"]
-    for knob, (low, high) in (("period", period), ("amplitude", amplitude)):
-        lines.append(f"{knob},{low},{high},{config.gait},{config.robot},{run_dir(config).name},{config.smoke}")
-    atomic_write_text(out / "range.csv", "\n".join(lines) + "\n")
-    atomic_write_json(out / CONFIG_FILE, {"source_run": run_dir(config).name, "source_config": config.to_dict(),
-                                          "settings": settings or adaptation.settings(config.smoke)})
-    return out
-
 
 def test_fig12_bars_missing_infeasible_stale_and_corrupt(capsys: pytest.CaptureFixture) -> None:
     spec = load_spec("fig12")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import SPEC as ONE_RUN_SPEC
+from helpers import SPEC as ONE_RUN_SPEC
 from stable_baselines3 import PPO
 
 from repro.analysis.probe import COLUMNS, find_run, kl_estimate, outside_clip, probe

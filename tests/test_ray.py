@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
-from test_cli import SPEC  # one INL k_b = 0.5 biped stepping run, smoke-sized
+from helpers import SPEC  # one INL k_b = 0.5 biped stepping run, smoke-sized
 
 from repro.files import read_curve
 from repro.harness.cache import run_dir

@@ -6,7 +6,7 @@ import re
 from pathlib import Path
 
 import pytest
-from conftest import SPEC
+from helpers import SPEC
 
 from repro.analysis.replay import COLUMNS, curve_name
 from repro.harness.cache import run_dir

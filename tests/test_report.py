@@ -7,8 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import SPEC
-from test_plots import ramp, rows, write_range, write_run
+from helpers import SPEC, ramp, rows, write_range, write_run
 
 from repro import paths
 from repro.analysis import report

@@ -18,11 +18,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import (
+    SPEC,
+    curve_text,
+    run_folder,
+    start_and_wait_for_a_checkpoint,
+    write_run,
+    write_zip,
+)
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_cache import _curve, _run_folder, _zip
-from test_cli import SPEC, _start_and_wait_for_a_checkpoint
-from test_plots import write_run
 
 from repro import cli, paths
 from repro.errors import ReproError
@@ -482,34 +487,34 @@ def test_kill_9_at_random_moments_never_loses_or_corrupts_a_run(tmp_path: Path, 
 
 def _checkpoint(folder: Path, steps: int, rows: int) -> None:
     (folder / CKPT_DIR).mkdir(exist_ok=True)
-    _zip(folder / CKPT_DIR / f"model_{steps}.zip")
+    write_zip(folder / CKPT_DIR / f"model_{steps}.zip")
     atomic_write_json(folder / CKPT_DIR / CKPT_STATE, {"timesteps": steps, "rows": rows, "model": f"model_{steps}.zip"})
 
 
 def _partial(tmp_path: Path, curve: str, checkpoint: tuple[int, int] | None = (2048, 2)) -> Path:
-    folder = _run_folder(tmp_path, **{"meta.json": '{"status": "running"}', "curve.csv": curve})
+    folder = run_folder(tmp_path, **{"meta.json": '{"status": "running"}', "curve.csv": curve})
     if checkpoint:
         _checkpoint(folder, *checkpoint)
     return folder
 
 
 def test_a_torn_row_after_the_checkpoint_is_dropped_and_the_run_resumes(tmp_path: Path) -> None:
-    folder = _partial(tmp_path, _curve(2) + "3072,1.5,0.")
+    folder = _partial(tmp_path, curve_text(2) + "3072,1.5,0.")
     assert run_state(folder).state == "corrupt"
     assert roll_back(folder) == ["curve.csv: dropped its torn last line '3072,1.5,0.', kept its 2 complete row(s)"]
-    assert (folder / CURVE_FILE).read_text() == _curve(2)
+    assert (folder / CURVE_FILE).read_text() == curve_text(2)
     state = run_state(folder)
     assert (state.state, state.steps, state.resumes_at) == ("partial", 2048, 2048)
 
 
 def test_a_torn_row_the_checkpoint_needs_restarts_the_run(tmp_path: Path) -> None:
-    folder = _partial(tmp_path, _curve(2)[:-6])
+    folder = _partial(tmp_path, curve_text(2)[:-6])
     assert roll_back(folder) == [
         "curve.csv: dropped its torn last line '2048,1.5,0.5,100.0,3,0,2.0,1', kept its 1 complete row(s)",
         "ckpt/state.json: the checkpoint at 2,048 steps belongs to 2 curve rows, curve.csv has 1; "
         "removed the checkpoint, so the run restarts from 0 steps",
     ]
-    assert not (folder / CKPT_DIR).exists() and (folder / CURVE_FILE).read_text() == _curve(1)
+    assert not (folder / CKPT_DIR).exists() and (folder / CURVE_FILE).read_text() == curve_text(1)
     assert run_state(folder).resumes_at == 0  # train discards the rows it cannot match to a checkpoint
 
 
@@ -524,17 +529,17 @@ def test_a_torn_row_the_checkpoint_needs_restarts_the_run(tmp_path: Path) -> Non
     ids=["model zip cut off", "state.json cut off", "model missing"],
 )
 def test_a_checkpoint_that_does_not_load_is_removed_and_the_run_restarts(damage, problem: str, tmp_path: Path) -> None:
-    folder = _partial(tmp_path, _curve(2))
+    folder = _partial(tmp_path, curve_text(2))
     damage(folder)
     assert run_state(folder).state == "corrupt"
     (note,) = roll_back(folder)
     assert note.startswith(f"ckpt/state.json: {problem}") and note.endswith("the run restarts from 0 steps")
-    assert not (folder / CKPT_DIR).exists() and (folder / CURVE_FILE).read_text() == _curve(2)
+    assert not (folder / CKPT_DIR).exists() and (folder / CURVE_FILE).read_text() == curve_text(2)
     assert run_state(folder).state == "partial"
 
 
 def test_unreadable_files_training_rewrites_and_temp_files_are_removed(tmp_path: Path) -> None:
-    folder = _partial(tmp_path, _curve(2))
+    folder = _partial(tmp_path, curve_text(2))
     (folder / "progress.json").write_text('{"timesteps": 2048, "to')
     (folder / "meta.json").write_text("[1, 2]")
     (folder / "ckpt" / ".model_3072.zip.abc.tmp").write_bytes(b"half")
@@ -550,16 +555,16 @@ def test_unreadable_files_training_rewrites_and_temp_files_are_removed(tmp_path:
 @pytest.mark.parametrize(
     ("files", "why"),
     [
-        ({"curve.csv": _curve(2).replace("2048,1.5", "2048,x"), "meta.json": '{"status": "running"}'},
+        ({"curve.csv": curve_text(2).replace("2048,1.5", "2048,x"), "meta.json": '{"status": "running"}'},
          "a malformed complete line is no crash's doing"),
-        ({"curve.csv": _curve(2)[:-6], "meta.json": '{"status": "complete"}'}, "a finished run is a result"),
-        ({"curve.csv": _curve(2)[:-6], "meta.json": '{"status": "comp'}, "a policy and no readable meta"),
+        ({"curve.csv": curve_text(2)[:-6], "meta.json": '{"status": "complete"}'}, "a finished run is a result"),
+        ({"curve.csv": curve_text(2)[:-6], "meta.json": '{"status": "comp'}, "a policy and no readable meta"),
     ],
 )
 def test_what_is_not_a_crash_or_is_finished_is_never_rolled_back(files: dict, why: str, tmp_path: Path) -> None:
-    folder = _run_folder(tmp_path, **files)
+    folder = run_folder(tmp_path, **files)
     if "running" not in files["meta.json"]:
-        _zip(folder / POLICY_FILE)
+        write_zip(folder / POLICY_FILE)
     before = {p.name: p.read_bytes() for p in folder.iterdir()}
     assert roll_back(folder) == [], why
     assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
@@ -574,7 +579,7 @@ def killed_at_first_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> tupl
     with pytest.MonkeyPatch.context() as env:
         env.setenv("REPRO_RESULTS", str(results))
         spec, (folder,) = _spec(base, "torn", 2 * BUFFER)
-        runner = _start_and_wait_for_a_checkpoint(spec, folder)
+        runner = start_and_wait_for_a_checkpoint(spec, folder)
         os.killpg(runner.pid, signal.SIGKILL)
         runner.communicate()
         _wait(lambda: lock_holder(folder) is None, "the killed worker's lock to go")

@@ -11,7 +11,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from conftest import SPEC
+from helpers import SPEC
 
 from repro import bench, paths
 from repro.paths import ROOT
