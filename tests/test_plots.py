@@ -286,3 +286,12 @@ def test_snapshots_render_the_first_complete_seed_of_each_gait(monkeypatch: pyte
     out = capsys.readouterr().out
     assert "fig11 a1_pace: no complete run to render: INL_kb0.5_a1_pace_s0 (missing)" in out
     assert f"wrote {out_png} from {trot[1].name}" in out
+
+
+@pytest.mark.parametrize(("low", "high", "feasible"), [
+    (0.5, 2.0, True), (1.0, 1.5, True), (0.5, 1.0, True),
+    (1.2, 2.0, False),  # holds only away from the nominal gait: not a range around it
+    (0.5, 0.9, False), (1.0, 1.0, False), (float("nan"), float("nan"), False), (0.0, 2.0, False),
+])
+def test_one_feasibility_rule_for_the_figure_and_the_report(low: float, high: float, feasible: bool) -> None:
+    assert plots.Range("biped_walk", "biped", "period", 0, low, high).feasible is feasible

@@ -16,7 +16,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-from repro import paths
+from repro import MAX_EPISODE_STEPS, paths
 from repro.files import (
     CONFIG_FILE,
     POLICY_FILE,
@@ -33,7 +33,6 @@ UP, DOWN, MAX_FACTOR, MIN_FACTOR = 1.25, 0.8, 5.0, 0.1
 BISECT_TOL = 0.05
 MIN_SPEED_M_S = 0.05
 SPEED_FRACTION = 0.25
-EPISODE_STEPS = 1000
 SMOKE_EPISODE_STEPS = 200  # smoke policies are barely trained: a short look, labelled smoke
 EPISODE_COLUMNS = ("knob", "factor", "episode_return", "episode_len", "fell", "mean_forward_speed_m_s", "holds")
 RANGE_COLUMNS = ("knob", "low", "high", "gait", "robot", "source_run", "smoke")
@@ -113,7 +112,7 @@ def settings(smoke: bool) -> dict:
     return {
         "up": UP, "down": DOWN, "max_factor": MAX_FACTOR, "min_factor": MIN_FACTOR, "bisect_tol": BISECT_TOL,
         "min_speed_m_s": MIN_SPEED_M_S, "speed_fraction": SPEED_FRACTION,
-        "episode_steps": SMOKE_EPISODE_STEPS if smoke else EPISODE_STEPS,
+        "episode_steps": SMOKE_EPISODE_STEPS if smoke else MAX_EPISODE_STEPS,
     }
 
 

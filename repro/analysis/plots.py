@@ -159,6 +159,13 @@ class Range:
     low: float
     high: float
 
+    @property
+    def feasible(self) -> bool:
+        """A range the learned gait holds: finite, positive, around the nominal factor 1 (low <= 1 <= high)
+        and of some width (low < high). The figure and the report's claim 6 use this one rule."""
+        return bool(math.isfinite(self.low) and math.isfinite(self.high) and 0 < self.low <= 1 <= self.high
+                    and self.low < self.high)
+
 
 @dataclass(frozen=True)
 class FigureRanges:
@@ -381,7 +388,7 @@ def ranges_figure(spec: Spec, data: FigureRanges) -> Any:
     for ax, knob in zip(axes, adaptation.KNOBS):
         for gait, y in rows.items():
             mine = [r for r in data.ranges if r.gait == gait and r.knob == knob]
-            feasible = [r for r in mine if math.isfinite(r.low) and math.isfinite(r.high) and 0 < r.low <= r.high]
+            feasible = [r for r in mine if r.feasible]
             if feasible:
                 low = _geometric_mean([r.low for r in feasible])
                 high = _geometric_mean([r.high for r in feasible])

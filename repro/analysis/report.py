@@ -19,6 +19,7 @@ from repro.analysis import adaptation, stats
 from repro.analysis.plots import (
     FigureRanges,
     FigureRuns,
+    Range,
     SeedCurve,
     load_curves,
     load_ranges,
@@ -343,17 +344,13 @@ def _widths(data: FigureRanges) -> dict[str, np.ndarray]:
     out = {}
     for gait in data.gaits:
         seeds = sorted({r.seed for r in data.ranges if r.gait == gait})
-        out[gait] = np.array([np.mean([_width(r.low, r.high) for r in data.ranges if r.gait == gait and r.seed == seed])
+        out[gait] = np.array([np.mean([_width(r) for r in data.ranges if r.gait == gait and r.seed == seed])
                               for seed in seeds])
     return out
 
 
-def _width(low: float, high: float) -> float:
-    return float(np.log(high / low)) if _feasible(low, high) else 0.0
-
-
-def _feasible(low: float, high: float) -> bool:
-    return bool(np.isfinite(low) and np.isfinite(high) and 0 < low <= 1 <= high and low < high)
+def _width(r: Range) -> float:
+    return float(np.log(r.high / r.low)) if r.feasible else 0.0
 
 
 def _claim6(data: dict[str, FigureRanges]) -> tuple[list[Measure], list[Check]]:
@@ -362,7 +359,7 @@ def _claim6(data: dict[str, FigureRanges]) -> tuple[list[Measure], list[Check]]:
     for gait in d.gaits:
         for knob in adaptation.KNOBS:
             mine = [r for r in d.ranges if r.gait == gait and r.knob == knob]
-            ok = [r for r in mine if _feasible(r.low, r.high)]
+            ok = [r for r in mine if r.feasible]
             lows, highs = np.array([r.low for r in ok]), np.array([r.high for r in ok])
             if ok:
                 measures += [Measure(f"{gait} {knob}: low factor", float(lows.mean()), stats.mean_ci(lows)),

@@ -14,17 +14,17 @@ from typing import Any
 
 from repro import paths
 from repro.errors import ReproError
-from repro.sim.action import ACTION_ORIGINS
+from repro.sim.action import ACTION_ORIGINS, K_B_RANGE
+from repro.sim.action import METHODS as ACTION_METHODS
 from repro.tomlfile import check_keys, closest, expect_number, read_toml
 
 PPO_FILE = paths.DATA_DIR / "ppo.toml"
 PROFILES_FILE = paths.DATA_DIR / "profiles.toml"
 LITERAL = "literal"  # the profile that is the paper as written
 KINDS = ("curves", "adaptation", "snapshots")
-METHODS = ("IML", "IML-RO", "INL", "INL-RO")
-FEEDBACK_ONLY = ("IML", "IML-RO")  # a = a_fb: k_b plays no part, so these expand once per seed
-FEEDBACK_ONLY_K_B = 1.0
-K_B_RANGE = (0.0, 2.0)  # paper Sec. IV.C: a_ff and a_fb are both in [-1, 1], so k_b in [0, 2]
+METHODS = tuple(ACTION_METHODS)
+FEEDBACK_ONLY = tuple(m for m, method in ACTION_METHODS.items() if not method.uses_feedforward)  # a = a_fb: k_b
+FEEDBACK_ONLY_K_B = 1.0  # plays no part, so these expand once per seed, recorded with k_b 1
 CURVE_BY = ("method", "k_b", "gait", "variant")
 # curves figures: the panels `[plot] panels` may list (drawn top to bottom in its order), each with
 # the SeedCurve field it draws and its y-axis label; repro/analysis/plots.py draws from this table alone
