@@ -32,8 +32,7 @@ def list_gaits() -> list[dict]:
 
 def settle_s(gait: Gait) -> float:
     """Time before the hung feet repeat: one-off moves (the hop's raised leg) plus one cycle."""
-    once_end = max(((s.start + s.duration) * gait.period_s for s in gait.segments if not s.repeat), default=0.0)
-    return once_end + gait.period_s
+    return gait.one_off_end_s + gait.period_s
 
 
 @dataclass(frozen=True)

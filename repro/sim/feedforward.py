@@ -79,6 +79,11 @@ class Gait:
     feedback_weights: np.ndarray  # multiplies the experiment's k_b per joint (default 1)
     hung_lift_cm: dict[str, float]  # the design's promise: peak lift per foot, hung robot, k_b = 0
 
+    @property
+    def one_off_end_s(self) -> float:
+        """When the one-off segments (a ramp into a pose, the hop's raised leg) are over; 0 without any."""
+        return max(((s.start + s.duration) * self.period_s for s in self.segments if not s.repeat), default=0.0)
+
     def reference(self, t: float | np.ndarray, period_scale: float = 1.0, amplitude_scale: float = 1.0) -> np.ndarray:
         """theta_ref (rad) at time(s) t seconds; shape (n_joints,) or (len(t), n_joints).
 
@@ -212,8 +217,7 @@ def _hung_lift(where: str, table: Any, robot: Robot, moves: bool) -> dict[str, f
 
 def _check_inside_range(where: str, gait: Gait, robot: Robot) -> None:
     """Sample three cycles (one-off segments included) and reject angles outside the joint ranges."""
-    once_end = max(((s.start + s.duration) * gait.period_s for s in gait.segments if not s.repeat), default=0.0)
-    t = np.arange(0.0, once_end + 3.0 * gait.period_s, 0.005)
+    t = np.arange(0.0, gait.one_off_end_s + 3.0 * gait.period_s, 0.005)
     theta = gait.reference(t)
     for j, joint in enumerate(robot.joint_names):
         lo, hi = theta[:, j].min(), theta[:, j].max()
