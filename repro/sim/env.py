@@ -195,9 +195,7 @@ class InstructionEnv(gym.Env):
         PyBullet's GUI shows the robot (updated on every step too); no render_mode: nothing."""
         if self.render_mode is None:
             return None
-        from repro import (
-            camera,  # local: an env that never renders loads no camera code
-        )
+        from repro.sim import camera  # local: an env that never renders loads no camera code
 
         if self._viewer is None:
             self._viewer = camera.Camera(self.sim) if self.render_mode == "rgb_array" else camera.GuiMirror(self.sim)
