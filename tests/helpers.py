@@ -12,6 +12,7 @@ import time
 import zipfile
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -130,3 +131,13 @@ def run_folder(tmp_path: Path, **files: str) -> Path:
         (folder / name.replace("__", "/")).parent.mkdir(parents=True, exist_ok=True)
         (folder / name.replace("__", "/")).write_text(text)
     return folder
+
+
+def zero_action_episode(env: Any, steps: int = 1000) -> tuple[int, bool, dict[str, Any]]:
+    """The env played from reset(seed=0) with zero actor output: (steps taken, terminated, last info)."""
+    env.reset(seed=0)
+    for step in range(1, steps + 1):
+        _, _, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
+        if terminated or truncated:
+            break
+    return step, terminated, info

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from helpers import zero_action_episode
 
 from repro.errors import ReproError
 from repro.sim.action import ActionPath, feedback_gain, get_method
@@ -82,13 +83,8 @@ def test_the_reset_pose_origin_keeps_an_untrained_iml_robot_standing() -> None:
     lengths = {}
     for origin in ("range_middle", "reset_pose"):
         env = InstructionEnv("biped_stepping", method="IML", action_origin=origin)
-        env.reset(seed=0)
-        for step in range(1, 1001):
-            _, _, terminated, truncated, _ = env.step(np.zeros(12))
-            if terminated or truncated:
-                break
+        lengths[origin] = zero_action_episode(env)[:2]
         env.close()
-        lengths[origin] = (step, terminated)
     assert lengths == {"range_middle": (12, True), "reset_pose": (1000, False)}
     with pytest.raises(ReproError, match="action_origin 'reset_pose' is for IML and IML-RO"):
         InstructionEnv("biped_stepping", method="INL", action_origin="reset_pose")

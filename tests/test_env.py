@@ -5,6 +5,7 @@ import numpy as np
 import pybullet as p
 import pytest
 from gymnasium.utils.env_checker import check_env
+from helpers import zero_action_episode
 
 import repro  # noqa: F401  (registers the ids)
 from repro.sim.env import InstructionEnv
@@ -161,14 +162,10 @@ def test_the_stepping_feedforward_alone_falls_on_narrow_soles_only(gait: str, fa
     soles it does not (the whole episode); on the 0.06 m soles of narrow_biped it tips over sideways
     on one foot (step 131 measured), a roll fall, while the same robot stands on a constant pose."""
     env = InstructionEnv(gait, method="INL", k_b=0.5)
-    env.reset(seed=0)
-    for step in range(1, 1001):
-        _, _, terminated, truncated, info = env.step(np.zeros(12))
-        if terminated or truncated:
-            break
+    step, terminated, info = zero_action_episode(env)
     env.close()
     if falls_by_step is None:
-        assert truncated and step == 1000 and np.abs(info["rpy_deg"][:2]).max() < 10.0
+        assert not terminated and step == 1000 and np.abs(info["rpy_deg"][:2]).max() < 10.0
     else:
         assert terminated and 50 < step <= falls_by_step, f"fell at step {step}"
         roll, pitch = np.abs(info["rpy_deg"][:2])

@@ -102,7 +102,7 @@ class InstructionEnv(gym.Env):
         if action_origin == "range_middle":
             return None
         if self.method.uses_feedforward:
-            raise ReproError(f"action_origin 'reset_pose' is for IML and IML-RO (INL's a_fb = 0 is the feedforward)")
+            raise ReproError("action_origin 'reset_pose' is for IML and IML-RO (INL's a_fb = 0 is the feedforward)")
         return angle_to_action(self._reference(0), self.robot.lower_rad, self.robot.upper_rad)
 
     def _reference(self, step: int) -> np.ndarray:
@@ -195,7 +195,9 @@ class InstructionEnv(gym.Env):
         PyBullet's GUI shows the robot (updated on every step too); no render_mode: nothing."""
         if self.render_mode is None:
             return None
-        from repro.sim import camera  # local: an env that never renders loads no camera code
+        from repro.sim import (
+            camera,  # local: an env that never renders loads no camera code
+        )
 
         if self._viewer is None:
             self._viewer = camera.Camera(self.sim) if self.render_mode == "rgb_array" else camera.GuiMirror(self.sim)
