@@ -1,10 +1,10 @@
-"""The run cache: run keys, run folders, their states, atomic writes and per-run locks.
+"""The run cache: run keys, run folders, their states and per-run locks.
 
 A run folder is results/<figure>/<name>-<key[:12]>/. The key hashes the run's resolved settings,
 the parsed data it reads, the library versions and the behaviour version that stands for the code
 (repro/behaviour.py, guarded by tests/test_golden.py), so changing what a run computes trains anew
-instead of silently reusing a stale result, while a refactor or a comment retrains nothing. Every file is written whole (temp file + os.replace) so a crash,
-Ctrl-C or kill -9 leaves either the old file or the new one, never half of one.
+instead of silently reusing a stale result, while a refactor or a comment retrains nothing. The
+files themselves are written whole by repro.files.
 """
 
 import fcntl
@@ -120,12 +120,17 @@ def key_ingredients(config: RunConfig) -> dict[str, Any]:
 
 
 def run_key(config: RunConfig) -> str:
-    return hashlib.sha256(canonical_json(key_ingredients(config)).encode()).hexdigest()
+    return _key_of(key_ingredients(config))
+
+
+def _key_of(ingredients: dict[str, Any]) -> str:
+    return hashlib.sha256(canonical_json(ingredients).encode()).hexdigest()
 
 
 def config_record(config: RunConfig) -> dict[str, Any]:
     """A run folder's config.json: its key, what the key hashes, and the whole config (labels too)."""
-    return {"key": run_key(config), **key_ingredients(config), "config": config.to_dict()}
+    ingredients = key_ingredients(config)  # reads the run's data files once for both
+    return {"key": _key_of(ingredients), **ingredients, "config": config.to_dict()}
 
 
 def stale_reason(folder: Path, config: RunConfig) -> str | None:
