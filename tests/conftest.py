@@ -19,14 +19,16 @@ def _isolated_outputs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("REPRO_FIGURES", str(tmp_path / "figures"))
 
 
-def run_repro(*args: str, results: Path | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
-    """`python -m repro.cli ARGS` in a fresh process (the real entry point), output captured."""
+def run_repro(*args: str, results: Path | None = None, timeout: float = 300,
+              cwd: Path = ROOT) -> subprocess.CompletedProcess:
+    """`python -m repro.cli ARGS` in a fresh process (the real entry point), output captured; `cwd`
+    picks the workspace (default: this checkout)."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     if results is not None:
         env["REPRO_RESULTS"] = str(results)
         env["REPRO_FIGURES"] = str(results.parent / "figures")
     return subprocess.run(
-        [sys.executable, "-m", "repro.cli", *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout
+        [sys.executable, "-m", "repro.cli", *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout
     )
 
 

@@ -3,7 +3,9 @@
 Speeds themselves are not asserted (the machine is shared and noisy); the arithmetic is: the ratio
 is training over env, the time split adds up, the ceiling is env step / (env step + update), and
 the commit (with whether the tree had edits) and versions are recorded beside it. Each robot has a row for the default matmul
-precision (printed first) and one for the other.
+precision (printed first) and one for the other. The bench trains the workspace's fig5/fig6 INL run, so the test
+runs it in a workspace whose specs update PPO every 1024 steps instead of the paper's 20480 (a few seconds of
+training per process instead of a minute); the phases and the arithmetic are the same.
 """
 
 import csv
@@ -11,14 +13,22 @@ from pathlib import Path
 
 import pytest
 
+from repro.bench import ROBOT_FIGURES
 from repro.harness.spec import load_ppo_defaults
 from repro.harness.worker import git_state
+from repro.paths import init_workspace
+
+SMALL_UPDATE = "\n[ppo]\nbuffer_size = 1024\nbatch_size = 256\n"  # one PPO iteration = 1024 steps
 
 
 def test_quick_bench_writes_both_robots_with_consistent_columns(tmp_path: Path, repro) -> None:
-    results = tmp_path / "results"
+    workspace, results = tmp_path / "workspace", tmp_path / "results"
+    init_workspace(workspace)
+    for figure in ROBOT_FIGURES.values():
+        with (workspace / "experiments" / f"{figure}.toml").open("a") as spec:
+            spec.write(SMALL_UPDATE)
     commit, dirty = git_state()
-    done = repro("bench", "--quick", results=results, timeout=600)
+    done = repro("bench", "--quick", results=results, cwd=workspace, timeout=600)
     assert done.returncode == 0, done.stdout + done.stderr
     (out,) = (results / "bench").glob("bench-*-quick.csv")
     assert f"wrote {out}" in done.stdout
