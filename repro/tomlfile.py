@@ -55,25 +55,3 @@ def expect_number(where: str, key: str, value: Any, low: float | None = None, hi
         raise ReproError(f"{where}: key '{key}' = {value!r} is outside the allowed range [{lo}, {hi}]")
     return float(value)
 
-
-def expect_string(where: str, key: str, value: Any) -> str:
-    """A non-empty string (a name, a file, a description)."""
-    if not isinstance(value, str) or not value:
-        raise ReproError(f"{where}: key '{key}' must be a non-empty string, got {value!r}")
-    return value
-
-
-def expect_table(where: str, value: Any, what: str) -> dict[str, Any]:
-    """A TOML table; `what` says what the table should hold, for the message."""
-    if not isinstance(value, dict):
-        raise ReproError(f"{where}: must be a table of {what}, got {value!r}")
-    return value
-
-
-def expect_names(where: str, key: str, value: Any, length: int | None = None) -> list[str]:
-    """A non-empty list of distinct non-empty strings (of exactly `length` items if given)."""
-    wanted = f"a list of {length} names" if length else "a non-empty list of distinct names"
-    if (not isinstance(value, list) or not value or (length is not None and len(value) != length)
-            or not all(isinstance(v, str) and v for v in value) or len(set(value)) != len(value)):
-        raise ReproError(f"{where}: key '{key}' must be {wanted}, got {value!r}")
-    return value

@@ -127,7 +127,7 @@ DATA_CASES = {
     "robot range without zero": ("ROBOTS_DIR", "biped", "lower_deg = -30.0,  upper_deg = 30.0",
                                  "lower_deg = 5.0,  upper_deg = 30.0", ["joints[0]", "[5.0, 30.0]", "zero"]),
     "robot physics step": ("ROBOTS_DIR", "biped", "physics_dt_s = 0.001", "physics_dt_s = 0.003",
-                           ["'physics_dt_s' = 0.003", "divide the 0.01 s control step"]),
+                           ["'physics_dt_s' = 0.003", "allowed: a step that divides the 0.01 s control step"]),
     "robot missing urdf": ("ROBOTS_DIR", "biped", 'urdf = "ranger_max.urdf"', 'urdf = "nope.urdf"',
                            ["'urdf' = 'nope.urdf'", "no such file"]),
 }
@@ -177,27 +177,27 @@ def test_a_spec_using_a_bad_gait_file_names_the_spec_and_the_gait_file(data_copy
     code, message = _main(capsys, "run", str(spec), "--smoke")
     assert code == 2 and "\n" not in message
     assert f"{spec}: key 'gaits' has value 'biped_stepping', whose gait file is invalid: {gait}: " in message
-    assert "key 'period_s' = -0.8 must be > 0" in message
+    assert "key 'period_s' = -0.8; allowed: a number > 0.0" in message
     assert not (tmp_path / "results").exists()
 
 
 WRONG_ROBOT_AND_GAIT_VALUES = {  # case: (folder, file, old text, new text, words the message must hold)
     "robot urdf not a string": ("ROBOTS_DIR", "biped", 'urdf = "ranger_max.urdf"', "urdf = 3",
-                                ["biped.toml", "key 'urdf' must be a non-empty string, got 3"]),
+                                ["biped.toml", "key 'urdf' = 3; allowed: a non-empty string"]),
     "robot sync pair not a list": ("ROBOTS_DIR", "biped", 'sync_pairs = [["L_hip_pitch", "R_hip_pitch"],',
-                                   "sync_pairs = [1,", ["biped.toml", "key 'sync_pairs' must be a list of 2 names, got 1"]),
+                                   "sync_pairs = [1,", ["biped.toml", "key 'sync_pairs[0]' = 1; allowed: a list ([joint, joint] pairs"]),
     "robot feet a string": ("ROBOTS_DIR", "biped", 'feet = ["L_foot", "R_foot"]', 'feet = "L_foot"',
-                            ["biped.toml", "key 'feet' must be a non-empty list of distinct names, got 'L_foot'"]),
+                            ["biped.toml", "key 'feet' = 'L_foot'; allowed: a list (the URDF links that touch the ground"]),
     "robot number nan": ("ROBOTS_DIR", "biped", "kp_nm_per_rad = 2000.0", "kp_nm_per_rad = nan",
-                         ["biped.toml", "key 'kp_nm_per_rad' must be a finite number in [0.0, inf], got nan"]),
+                         ["biped.toml", "key 'kp_nm_per_rad' = nan; allowed: a finite number"]),
     "robot joint not a table": ("ROBOTS_DIR", "biped", '  { name = "L_hip_yaw", ', '  3, { name = "L_hip_yaw", ',
-                                ["biped.toml: joints[0]: must be a table (key = value lines), got 3"]),
+                                ["biped.toml: key 'joints[0]' = 3; allowed: a table (key = value lines)"]),
     "gait robot not a string": ("GAITS_DIR", "biped_walk", 'robot = "biped"', 'robot = ["biped"]',
-                                ["biped_walk.toml", "key 'robot' must be a non-empty string, got ['biped']"]),
+                                ["biped_walk.toml", "key 'robot' = ['biped']; allowed: a non-empty string"]),
     "gait robot a number": ("GAITS_DIR", "biped_walk", 'robot = "biped"', "robot = 3",
-                            ["biped_walk.toml", "key 'robot' must be a non-empty string, got 3"]),
+                            ["biped_walk.toml", "key 'robot' = 3; allowed: a non-empty string"]),
     "gait period inf": ("GAITS_DIR", "biped_walk", "period_s = 0.8", "period_s = inf",
-                        ["biped_walk.toml", "key 'period_s' must be a finite number, got inf"]),
+                        ["biped_walk.toml", "key 'period_s' = inf; allowed: a finite number (seconds per gait cycle)"]),
     "gait shape a number": ("GAITS_DIR", "biped_walk", 'shape = "sine"', "shape = 1",
                             ["biped_walk.toml", "segments[", "key 'shape' = 1", "allowed: sine, ramp"]),
 }
@@ -211,6 +211,40 @@ def test_wrong_types_in_robot_and_gait_files_are_repro_errors(case: str, data_co
         load_gait("biped_walk")
     message = str(caught.value)
     assert all(w in message for w in words) and "\n" not in message, message
+
+
+DECLARED_CHECKS = {  # case: (folder, file, old text, new text, the message after the file's path)
+    "gait unknown robot": ("GAITS_DIR", "biped_walk", 'robot = "biped"', 'robot = "bipd"',
+                           "key 'robot' = 'bipd' (did you mean 'biped'?); allowed (robots): a1, biped, light_biped, "),
+    "gait name not the file's": ("GAITS_DIR", "biped_walk", 'name = "biped_walk"', 'name = "biped_wal"',
+                                 "key 'name' = 'biped_wal'; allowed: the file name 'biped_walk'"),
+    "gait missing key": ("GAITS_DIR", "biped_walk", "period_s = 0.8", "", "missing required key 'period_s'"),
+    "gait feedback weight above 1": ("GAITS_DIR", "biped_walk", 'reward = "walk"',
+                                     'reward = "walk"\nfeedback_weights = { L_knee = 1.5 }',
+                                     "key 'feedback_weights.L_knee' = 1.5; allowed: a number <= 1.0 (joint = weight in [0, 1]"),
+    "segment key typo, and the key it misses": (
+        "GAITS_DIR", "biped_walk", "duration = 0.5", "duraton = 0.5",
+        ("segments[0]: unknown key 'duraton' (did you mean 'duration'?); allowed keys: delta_deg, duration, joints, "
+         "repeat, shape, start (and 1 more problem)")),
+    "segment past its period": ("GAITS_DIR", "biped_walk", "start = 0.5", "start = 0.6",
+                                "segments[1]: start + duration = 0.6 + 0.5: must be <= 1 (one period) for a repeating"),
+    "robot sync pair unknown joint": ("ROBOTS_DIR", "biped", '["L_knee", "R_knee"]', '["L_knee", "R_kne"]',
+                                      ("key 'sync_pairs[1][1]' = 'R_kne' (did you mean 'R_knee'?); "
+                                       "allowed (joints of this robot): L_hip_yaw, L_hip_roll, ")),
+    "robot joint named twice": ("ROBOTS_DIR", "biped", '{ name = "R_ankle_roll", ', '{ name = "L_ankle_roll", ',
+                                "key 'joints' names joint(s) L_ankle_roll twice; joint names must be unique"),
+    "robot foot twice": ("ROBOTS_DIR", "biped", 'feet = ["L_foot", "R_foot"]', 'feet = ["L_foot", "L_foot"]',
+                         "key 'feet' = ['L_foot', 'L_foot']; allowed: distinct names"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(DECLARED_CHECKS))
+def test_declared_checks_name_the_table_key_value_and_what_is_allowed(case: str, data_copy) -> None:
+    folder, name, old, new, said = DECLARED_CHECKS[case]
+    path = data_copy(folder, name, old, new)
+    with pytest.raises(ReproError) as caught:
+        load_gait("biped_walk")
+    assert str(caught.value).startswith(f"{path}: {said}"), str(caught.value)
 
 
 def test_a_robot_file_that_is_not_utf8_is_a_repro_error(data_copy) -> None:

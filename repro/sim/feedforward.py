@@ -13,20 +13,23 @@ joint frame, degrees in files, radians in code.
 
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from pathlib import Path
+from typing import Annotated, Literal
 
 import numpy as np
+from pydantic import (
+    AfterValidator,
+    Field,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from repro import paths
 from repro.errors import ReproError
-from repro.sim.robots import Robot, load_robot
-from repro.tomlfile import check_keys, closest, expect_number, expect_string, read_toml
-
-SHAPES = ("sine", "ramp")
-_GAIT_KEYS = {"name", "robot", "period_s", "reward", "segments"}
-_GAIT_OPTIONAL = {"description", "theta0_deg", "feedback_weights", "design", "hung_lift_cm"}
-_SEGMENT_KEYS = {"shape", "start", "duration", "delta_deg", "joints"}
-_SEGMENT_OPTIONAL = {"repeat"}
+from repro.schema import DataFile, NonNegative, Number, Table, Text, load_table, one_of
+from repro.sim.robots import Robot, load_robot, robot_names
+from repro.tomlfile import closest
 
 
 def sine_bump(tau: np.ndarray | float, duration: float) -> np.ndarray:
@@ -107,40 +110,80 @@ def gait_names() -> list[str]:
     return sorted(p.stem for p in paths.GAITS_DIR.glob("*.toml"))
 
 
-def _joint_vector(where: str, key: str, table: Any, robot: Robot, default: float, scale: float) -> np.ndarray:
+def _robots_joint(name: str, info: ValidationInfo) -> str:
+    """A joint of the gait's robot (in the context once the gait's `robot` key is valid)."""
+    robot = info.context.get("robot")
+    return one_of(name, robot.joint_names, f"joints of robot '{robot.name}'") if robot else name
+
+
+def _reward_mix(name: str) -> str:
+    from repro.sim.rewards import (
+        mix_names,  # local: rewards imports nothing from here, keep it so
+    )
+
+    return one_of(name, mix_names())
+
+
+JointName = Annotated[str, AfterValidator(_robots_joint)]
+Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+
+
+class SegmentTable(Table):
+    """One [[segments]] table: times are fractions of the period."""
+
+    shape: Literal["sine", "ramp"]
+    start: NonNegative
+    duration: Positive
+    delta_deg: Number
+    joints: dict[JointName, Number] = Field(description="joint = weight of delta")
+    repeat: bool = True
+
+    @model_validator(mode="after")
+    def _within_one_period(self) -> "SegmentTable":
+        if self.repeat and self.start + self.duration > 1.0 + 1e-9:
+            raise ValueError(f"start + duration = {self.start} + {self.duration}: must be <= 1 (one period) for a "
+                             "repeating segment; repeat = false runs it once")
+        return self
+
+
+class GaitFile(DataFile):
+    """repro/data/gaits/<name>.toml as written; `robot` comes first, the joints and feet below are its."""
+
+    robot: str
+    description: Text = ""
+    design: Text = ""
+    period_s: Positive = Field(description="seconds per gait cycle")
+    reward: Annotated[str, AfterValidator(_reward_mix)]
+    theta0_deg: dict[JointName, Number] = Field({}, description="joint = posture angle in degrees")
+    segments: list[SegmentTable]
+    feedback_weights: dict[JointName, Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]] = Field(
+        {}, description="joint = weight in [0, 1] that scales k_b")
+    hung_lift_cm: dict[Text, NonNegative] = Field(
+        {}, validate_default=True, description="foot = peak lift in cm, hung robot, feedforward alone")
+
+    @field_validator("robot")
+    @classmethod
+    def _known_robot(cls, name: str, info: ValidationInfo) -> str:
+        info.context["robot"] = load_robot(one_of(name, robot_names(), "robots"))
+        return name
+
+    @field_validator("hung_lift_cm")
+    @classmethod
+    def _each_foot_once(cls, lift: dict[str, float], info: ValidationInfo) -> dict[str, float]:
+        """The design's promise, every foot of a gait that moves; none of one that does not."""
+        robot, segments = info.context.get("robot"), info.data.get("segments")
+        if robot and segments is not None and sorted(lift) != sorted(robot.feet if segments else []):
+            raise ValueError(f"each foot of robot '{robot.name}' exactly once: {', '.join(robot.feet)}" if segments
+                             else "no foot: a gait without segments lifts none")
+        return lift
+
+
+def _joint_vector(table: dict[str, float], robot: Robot, default: float, scale: float) -> np.ndarray:
     """A per-joint table {joint: value} as a vector in robot joint order."""
-    if not isinstance(table, dict):
-        raise ReproError(f"{where}: key '{key}' must be a table of joint = value, got {table!r}")
     vector = np.full(robot.n_joints, default, dtype=float)
     for joint, value in table.items():
-        if joint not in robot.joint_names:
-            raise ReproError(
-                f"{where}: key '{key}': robot '{robot.name}' has no joint '{joint}'"
-                f"{closest(joint, robot.joint_names)}; joints: {', '.join(robot.joint_names)}"
-            )
-        vector[robot.joint_names.index(joint)] = expect_number(where, f"{key}.{joint}", value) * scale
+        vector[robot.joint_index(joint)] = value * scale
     return vector
-
-
-def _parse_segment(where: str, raw: Any, robot: Robot) -> Segment:
-    if not isinstance(raw, dict):
-        raise ReproError(f"{where}: each segment must be a table, got {raw!r}")
-    check_keys(where, raw, _SEGMENT_KEYS, _SEGMENT_OPTIONAL)
-    if not isinstance(raw["shape"], str) or raw["shape"] not in SHAPES:
-        raise ReproError(f"{where}: key 'shape' = {raw['shape']!r}{closest(str(raw['shape']), SHAPES)}; allowed: sine, ramp")
-    repeat = raw.get("repeat", True)
-    if not isinstance(repeat, bool):
-        raise ReproError(f"{where}: key 'repeat' must be true or false, got {repeat!r}")
-    start = expect_number(where, "start", raw["start"], low=0.0, high=1.0 if repeat else None)
-    duration = expect_number(where, "duration", raw["duration"], low=0.0)
-    if duration <= 0.0 or (repeat and start + duration > 1.0 + 1e-9):
-        raise ReproError(
-            f"{where}: key 'duration' = {duration}: must be > 0 and, for a repeating segment, "
-            f"start + duration <= 1 (one period); here start = {start}"
-        )
-    weights = _joint_vector(where, "joints", raw["joints"], robot, 0.0, 1.0)
-    delta = np.radians(expect_number(where, "delta_deg", raw["delta_deg"]))
-    return Segment(raw["shape"], start, duration, float(delta), weights, repeat)
 
 
 @lru_cache(maxsize=None)
@@ -149,80 +192,34 @@ def load_gait(name: str) -> Gait:
     if name not in gait_names():
         raise ReproError(f"unknown gait '{name}'{closest(name, gait_names())}; gaits: {', '.join(gait_names())}")
     path = paths.GAITS_DIR / f"{name}.toml"
-    raw = read_toml(path)
-    where = str(path)
-    check_keys(where, raw, _GAIT_KEYS, _GAIT_OPTIONAL)
-    for key in ("name", "robot", "reward", *(k for k in ("description", "design") if k in raw)):
-        expect_string(where, key, raw[key])
-    if raw["name"] != name:
-        raise ReproError(f"{where}: key 'name' = {raw['name']!r} must equal the file name '{name}'")
-    robot = load_robot(raw["robot"])
-    period = expect_number(where, "period_s", raw["period_s"])
-    if period <= 0.0:
-        raise ReproError(f"{where}: key 'period_s' = {period} must be > 0 (seconds per gait cycle)")
-    from repro.sim.rewards import (
-        mix_names,  # local: rewards imports nothing from here, keep it so
-    )
-
-    if raw["reward"] not in mix_names():
-        raise ReproError(
-            f"{where}: key 'reward' = {raw['reward']!r}{closest(str(raw['reward']), mix_names())}; "
-            f"allowed: {', '.join(mix_names())}"
-        )
-    segments_raw = raw["segments"]
-    if not isinstance(segments_raw, list):
-        raise ReproError(f"{where}: key 'segments' must be a list of segment tables")
-    segments = tuple(_parse_segment(f"{where}: segments[{i}]", s, robot) for i, s in enumerate(segments_raw))
-    for j, joint in enumerate(robot.joint_names):
-        net = sum(s.delta_rad * s.weights[j] for s in segments if s.shape == "ramp" and s.repeat)
-        if abs(net) > 1e-9:
-            raise ReproError(
-                f"{where}: repeating ramp segments of joint '{joint}' add up to {np.degrees(net):.3g} deg per cycle; "
-                "they must net 0 so the reference is periodic (use repeat = false for a one-off move)"
-            )
-    feedback = raw.get("feedback_weights", {})
+    table = load_table(GaitFile, path)
+    robot = load_robot(table.robot)
     gait = Gait(
-        name=name,
-        robot=robot.name,
-        description=raw.get("description", ""),
-        design=raw.get("design", ""),
-        period_s=period,
-        reward=raw["reward"],
-        theta0_rad=_joint_vector(where, "theta0_deg", raw.get("theta0_deg", {}), robot, 0.0, np.pi / 180.0),
-        segments=segments,
-        feedback_weights=_joint_vector(where, "feedback_weights", feedback, robot, 1.0, 1.0),
-        hung_lift_cm=_hung_lift(where, raw.get("hung_lift_cm", {}), robot, bool(segments)),
+        **table.model_dump(include={"name", "robot", "description", "design", "period_s", "reward", "hung_lift_cm"}),
+        theta0_rad=_joint_vector(table.theta0_deg, robot, 0.0, np.pi / 180.0),
+        segments=tuple(Segment(s.shape, s.start, s.duration, float(np.radians(s.delta_deg)),
+                               _joint_vector(s.joints, robot, 0.0, 1.0), s.repeat) for s in table.segments),
+        feedback_weights=_joint_vector(table.feedback_weights, robot, 1.0, 1.0),
     )
-    if np.any((gait.feedback_weights < 0.0) | (gait.feedback_weights > 1.0)):
-        raise ReproError(f"{where}: key 'feedback_weights': each weight must be in [0, 1] (it scales k_b per joint)")
-    _check_inside_range(where, gait, robot)
+    _check_reference(path, gait, robot)
     return gait
 
 
-def _hung_lift(where: str, table: Any, robot: Robot, moves: bool) -> dict[str, float]:
-    """Every foot's promised lift (cm) for a gait that moves; none for one that does not."""
-    if not isinstance(table, dict):
-        raise ReproError(f"{where}: key 'hung_lift_cm' must be a table of foot = centimetres, got {table!r}")
-    if not moves:
-        if table:
-            raise ReproError(f"{where}: key 'hung_lift_cm': a gait without segments cannot lift a foot")
-        return {}
-    if sorted(table) != sorted(robot.feet):
-        raise ReproError(
-            f"{where}: key 'hung_lift_cm' = {table!r} must give each foot of robot '{robot.name}' "
-            f"exactly once: {', '.join(robot.feet)}"
-        )
-    return {foot: expect_number(where, f"hung_lift_cm.{foot}", cm, low=0.0) for foot, cm in table.items()}
-
-
-def _check_inside_range(where: str, gait: Gait, robot: Robot) -> None:
-    """Sample three cycles (one-off segments included) and reject angles outside the joint ranges."""
-    t = np.arange(0.0, gait.one_off_end_s + 3.0 * gait.period_s, 0.005)
-    theta = gait.reference(t)
+def _check_reference(path: Path, gait: Gait, robot: Robot) -> None:
+    """Periodic (repeating ramps net 0 per joint) and inside every joint range over three cycles,
+    one-off segments included."""
+    for j, joint in enumerate(robot.joint_names):
+        net = sum(s.delta_rad * s.weights[j] for s in gait.segments if s.shape == "ramp" and s.repeat)
+        if abs(net) > 1e-9:
+            raise ReproError(
+                f"{path}: repeating ramp segments of joint '{joint}' add up to {np.degrees(net):.3g} deg per cycle; "
+                "they must net 0 so the reference is periodic (use repeat = false for a one-off move)"
+            )
+    theta = gait.reference(np.arange(0.0, gait.one_off_end_s + 3.0 * gait.period_s, 0.005))
     for j, joint in enumerate(robot.joint_names):
         lo, hi = theta[:, j].min(), theta[:, j].max()
         if lo < robot.lower_rad[j] - 1e-9 or hi > robot.upper_rad[j] + 1e-9:
             raise ReproError(
-                f"{where}: joint '{joint}' reference spans [{np.degrees(lo):.1f}, {np.degrees(hi):.1f}] deg, "
+                f"{path}: joint '{joint}' reference spans [{np.degrees(lo):.1f}, {np.degrees(hi):.1f}] deg, "
                 f"outside its range [{np.degrees(robot.lower_rad[j]):.1f}, {np.degrees(robot.upper_rad[j]):.1f}] deg"
             )

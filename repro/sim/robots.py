@@ -8,26 +8,25 @@ are written once, here, and every equation (Eqs. 3 and 8, the mimic reward) read
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
+from pydantic import AfterValidator, Field, ValidationInfo, model_validator
 
 from repro import paths
 from repro.errors import ReproError
-from repro.tomlfile import (
-    check_keys,
-    closest,
-    expect_names,
-    expect_number,
-    expect_string,
-    read_toml,
+from repro.schema import (
+    DataFile,
+    Names,
+    NonNegative,
+    Number,
+    Table,
+    Text,
+    load_table,
+    one_of,
 )
+from repro.tomlfile import closest
 
-_ROBOT_KEYS = {
-    "name", "description", "urdf", "kp_nm_per_rad", "kd_nms_per_rad", "torque_limit_nm",
-    "stand_base_height_m", "hung_base_height_m", "feet", "sync_pairs", "physics_dt_s", "joints",
-    "foot_lateral_friction",
-}
-_JOINT_KEYS = {"name", "urdf_joint", "lower_deg", "upper_deg", "urdf_offset_deg"}
 CONTROL_DT_S = 0.01  # the paper's action period: 100 Hz control
 
 
@@ -77,17 +76,74 @@ def robot_names() -> list[str]:
     return sorted(p.stem for p in paths.ROBOTS_DIR.glob("*.toml"))
 
 
-def _resolve_urdf(where: str, spec: str) -> Path:
-    spec = expect_string(where, "urdf", spec)
+def _urdf_path(spec: str) -> Path:
     if spec.startswith("pybullet_data:"):
         import pybullet_data
 
-        path = Path(pybullet_data.getDataPath()) / spec.removeprefix("pybullet_data:")
-    else:
-        path = paths.URDF_DIR / spec
-    if not path.is_file():
-        raise ReproError(f"{where}: key 'urdf' = {spec!r}: no such file {path}")
-    return path
+        return Path(pybullet_data.getDataPath()) / spec.removeprefix("pybullet_data:")
+    return paths.URDF_DIR / spec
+
+
+def _urdf_exists(spec: str) -> str:
+    if not _urdf_path(spec).is_file():
+        raise ValueError(f"a file in {paths.URDF_DIR} or 'pybullet_data:' + a file of pybullet_data; "
+                         f"no such file {_urdf_path(spec)}")
+    return spec
+
+
+def _divides_control_step(dt: float) -> float:
+    if abs(CONTROL_DT_S / dt - round(CONTROL_DT_S / dt)) > 1e-6:
+        raise ValueError("a step that divides the 0.01 s control step")
+    return dt
+
+
+def _this_robots_joint(name: str, info: ValidationInfo) -> str:
+    return one_of(name, [j.name for j in info.data["joints"]], "joints of this robot") if "joints" in info.data else name
+
+
+JointOfThisRobot = Annotated[str, AfterValidator(_this_robots_joint)]
+
+
+class JointTable(Table):
+    """One joint: its range in the paper's frame and the URDF joint it drives."""
+
+    name: Text
+    urdf_joint: Text
+    lower_deg: Number
+    upper_deg: Number
+    urdf_offset_deg: Number
+
+    @model_validator(mode="after")
+    def _zero_inside(self) -> "JointTable":
+        if not self.lower_deg < 0.0 < self.upper_deg:
+            raise ValueError(f"range [{self.lower_deg}, {self.upper_deg}] must contain the zero (standing) pose strictly inside")
+        return self
+
+
+class RobotFile(DataFile):
+    """repro/data/robots/<name>.toml as written; `joints` comes before `sync_pairs`, which names them."""
+
+    description: Text = ""
+    urdf: Annotated[Text, AfterValidator(_urdf_exists)]  # "pybullet_data:" = inside pybullet_data, else repro/data/urdf/
+    kp_nm_per_rad: NonNegative
+    kd_nms_per_rad: NonNegative
+    torque_limit_nm: NonNegative
+    stand_base_height_m: NonNegative
+    hung_base_height_m: NonNegative
+    physics_dt_s: Annotated[float, Field(ge=1e-5, le=CONTROL_DT_S, allow_inf_nan=False), AfterValidator(_divides_control_step)]
+    foot_lateral_friction: NonNegative = 1.0
+    feet: Names = Field(description="the URDF links that touch the ground, each once")
+    joints: Annotated[list[JointTable], Field(min_length=1, description="one table per joint, in action order")]
+    sync_pairs: list[Annotated[list[JointOfThisRobot], Field(min_length=2, max_length=2)]] = Field(
+        [], description="[joint, joint] pairs that the sync reward term keeps equal")
+
+    @model_validator(mode="after")
+    def _joint_names_unique(self) -> "RobotFile":
+        names = [j.name for j in self.joints]
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise ValueError(f"key 'joints' names joint(s) {', '.join(twice)} twice; joint names must be unique")
+        return self
 
 
 @lru_cache(maxsize=None)
@@ -95,65 +151,16 @@ def load_robot(name: str) -> Robot:
     """Load and validate a robot table; errors name the file and key."""
     if name not in robot_names():
         raise ReproError(f"unknown robot '{name}'{closest(name, robot_names())}; robots: {', '.join(robot_names())}")
-    path = paths.ROBOTS_DIR / f"{name}.toml"
-    raw = read_toml(path)
-    where = str(path)
-    optional = {"description", "sync_pairs", "foot_lateral_friction"}
-    check_keys(where, raw, _ROBOT_KEYS - optional, optional)
-    for key in ("name", "urdf", *(("description",) if "description" in raw else ())):
-        expect_string(where, key, raw[key])
-    if raw["name"] != name:
-        raise ReproError(f"{where}: key 'name' = {raw['name']!r} must equal the file name '{name}'")
-    joints = raw["joints"]
-    if not isinstance(joints, list) or not joints:
-        raise ReproError(f"{where}: key 'joints' must be a non-empty list of joint tables")
-    lower, upper, offset, names, urdf_joints = [], [], [], [], []
-    for i, joint in enumerate(joints):
-        jwhere = f"{where}: joints[{i}]"
-        check_keys(jwhere, joint, _JOINT_KEYS)
-        expect_string(jwhere, "name", joint["name"])
-        expect_string(jwhere, "urdf_joint", joint["urdf_joint"])
-        lo = expect_number(jwhere, "lower_deg", joint["lower_deg"])
-        hi = expect_number(jwhere, "upper_deg", joint["upper_deg"])
-        if not lo < 0.0 < hi:
-            raise ReproError(f"{jwhere}: range [{lo}, {hi}] must contain the zero (standing) pose strictly inside")
-        names.append(joint["name"])
-        urdf_joints.append(joint["urdf_joint"])
-        lower.append(lo)
-        upper.append(hi)
-        offset.append(expect_number(jwhere, "urdf_offset_deg", joint["urdf_offset_deg"]))
-    if len(set(names)) != len(names):
-        raise ReproError(f"{where}: joint names must be unique")
-    for key in ("kp_nm_per_rad", "kd_nms_per_rad", "torque_limit_nm", "stand_base_height_m", "hung_base_height_m"):
-        expect_number(where, key, raw[key], low=0.0)
-    dt = expect_number(where, "physics_dt_s", raw["physics_dt_s"], low=1e-5, high=CONTROL_DT_S)
-    if abs(CONTROL_DT_S / dt - round(CONTROL_DT_S / dt)) > 1e-6:
-        raise ReproError(f"{where}: key 'physics_dt_s' = {dt} must divide the 0.01 s control step")
-    pairs = []
-    sync_pairs = raw.get("sync_pairs", [])
-    if not isinstance(sync_pairs, list):
-        raise ReproError(f"{where}: key 'sync_pairs' must be a list of [joint, joint] pairs, got {sync_pairs!r}")
-    for pair in sync_pairs:
-        expect_names(where, "sync_pairs", pair, length=2)
-        if any(j not in names for j in pair):
-            raise ReproError(f"{where}: key 'sync_pairs' entry {pair!r} must name two joints of this robot")
-        pairs.append((names.index(pair[0]), names.index(pair[1])))
+    table = load_table(RobotFile, paths.ROBOTS_DIR / f"{name}.toml")
+    names = [j.name for j in table.joints]
     return Robot(
-        name=raw["name"],
-        description=raw.get("description", ""),
-        urdf_path=_resolve_urdf(where, raw["urdf"]),
-        kp_nm_per_rad=float(raw["kp_nm_per_rad"]),
-        kd_nms_per_rad=float(raw["kd_nms_per_rad"]),
-        torque_limit_nm=float(raw["torque_limit_nm"]),
-        stand_base_height_m=float(raw["stand_base_height_m"]),
-        hung_base_height_m=float(raw["hung_base_height_m"]),
-        physics_dt_s=dt,
-        foot_lateral_friction=expect_number(where, "foot_lateral_friction", raw.get("foot_lateral_friction", 1.0), low=0.0),
-        feet=tuple(expect_names(where, "feet", raw["feet"])),
+        **table.model_dump(exclude={"urdf", "feet", "joints", "sync_pairs"}),
+        urdf_path=_urdf_path(table.urdf),
+        feet=tuple(table.feet),
         joint_names=tuple(names),
-        urdf_joints=tuple(urdf_joints),
-        lower_rad=np.radians(lower),
-        upper_rad=np.radians(upper),
-        urdf_offset_rad=np.radians(offset),
-        sync_pairs=tuple(pairs),
+        urdf_joints=tuple(j.urdf_joint for j in table.joints),
+        lower_rad=np.radians([j.lower_deg for j in table.joints]),
+        upper_rad=np.radians([j.upper_deg for j in table.joints]),
+        urdf_offset_rad=np.radians([j.urdf_offset_deg for j in table.joints]),
+        sync_pairs=tuple((names.index(a), names.index(b)) for a, b in table.sync_pairs),
     )
