@@ -43,11 +43,13 @@ def test_run_settings_come_from_the_run_folder_config(tmp_path: Path) -> None:
     policy = tmp_path / "policy.zip"
     policy.write_bytes(b"")
     assert run_settings("biped_walk", policy) == {"method": "INL", "k_b": 0.5, "reward": None,
-                                                  "action_origin": "range_middle"}  # no config.json
+                                                  "action_origin": "range_middle", "observation": "paper",
+                                                  "k_b_joints": {}}  # no config.json
     (tmp_path / "config.json").write_text(json.dumps({"key": "k", "config": {
         "gait": "biped_walk", "method": "IML", "k_b": 1.0, "reward": "walk", "seed": 2}}))
     assert run_settings("biped_walk", policy) == {"method": "IML", "k_b": 1.0, "reward": "walk",
-                                                  "action_origin": "range_middle"}  # a run from before the option
+                                                  "action_origin": "range_middle", "observation": "paper",
+                                                  "k_b_joints": {}}  # a run from before the options
     (tmp_path / "config.json").write_text(json.dumps({"key": "k", "config": {
         "gait": "biped_walk", "method": "IML", "k_b": 1.0, "reward": "walk", "action_origin": "reset_pose"}}))
     assert run_settings("biped_walk", policy)["action_origin"] == "reset_pose"

@@ -34,8 +34,8 @@ def test_table_one_rows_sum_their_terms():
     assert total == pytest.approx((1.2 - 0.1) + 1.0 - 0.35 - 0.6)
     total, _ = load_mix("hop_pronk")(X)
     assert total == pytest.approx(1.0 - 0.35 + 0.4)
-    assert mix_names() == ["hop_pronk", "jump", "stepping", "stepping_no_yaw", "walk", "walk_fall_penalty",
-                           "walk_no_yaw", "walk_only_positive", "walk_yaw_heading", "walk_yaw_rate"]
+    assert mix_names() == ["hop_pronk", "jump", "online_forward", "online_turn", "stepping", "stepping_no_yaw", "walk",
+                           "walk_fall_penalty", "walk_no_yaw", "walk_only_positive", "walk_yaw_heading", "walk_yaw_rate"]
 
 
 def test_no_alive_reward_on_the_falling_step():

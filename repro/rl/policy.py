@@ -11,12 +11,13 @@ from typing import Any
 from repro.errors import ReproError
 from repro.sim.env import InstructionEnv
 
-DEFAULT_RUN = {"method": "INL", "k_b": 0.5, "reward": None, "action_origin": "range_middle"}  # no config.json beside it
+DEFAULT_RUN = {"method": "INL", "k_b": 0.5, "reward": None, "action_origin": "range_middle",  # no config.json beside it
+               "observation": "paper", "k_b_joints": {}}
 FEEDFORWARD_ONLY = {**DEFAULT_RUN, "k_b": 0.0}
 
 
 def run_settings(gait: str, policy: Path | None) -> dict[str, Any]:
-    """method/k_b/reward/action_origin: from the policy's config.json when it has one, else the defaults."""
+    """DEFAULT_RUN's keys (method, k_b, ...): from the policy's config.json when it has one, else the defaults."""
     if policy is None:
         return dict(FEEDFORWARD_ONLY)
     if not policy.is_file():

@@ -263,7 +263,8 @@ def make_env(config: Any) -> DummyVecEnv:
     DummyVecEnv only holds them (SB3's learn() wants a VecEnv): InstructionPPO steps them itself."""
     def one() -> InstructionEnv:
         return InstructionEnv(gait=config.gait, method=config.method, k_b=config.k_b, reward=config.reward,
-                              action_origin=config.action_origin)
+                              action_origin=config.action_origin, observation=config.observation,
+                              k_b_joints=config.k_b_joints)
 
     return DummyVecEnv([one for _ in range(int(config.ppo["n_envs"]))])
 

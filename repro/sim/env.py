@@ -2,7 +2,13 @@
 
 Observation (Eq. 4), float32, SI units, no normalisation: body quaternion (x, y, z, w), body-frame
 angular velocity (rad/s), body-frame linear velocity (m/s), joint angles (rad, paper frame), joint
-velocities (rad/s) = 34 values; the "-RO" methods append theta_ref (rad) (Eq. 5) = 46.
+velocities (rad/s) = 34 values; the "-RO" methods append theta_ref (rad) (Eq. 5) = 46. The
+"onboard" observation (paper Sec. VI, what the real robot measures well) drops the linear velocity
+and replaces the quaternion by body roll and pitch (rad), so that it reads the same whatever the
+heading: 29 values (41 with theta_ref).
+Feedback ratios: k_b (scalar or per joint) and, on top, `k_b_joints` = {joint kind or joint name:
+ratio}; a joint's kind is its name after the leg prefix (FR_hip_roll: hip_roll), so
+{"hip_roll": 0.15} sets every hip roll joint (paper Sec. VI.B) and a joint name wins over its kind.
 Action: the actor output a_nn in [-1, 1]^12 (clipped). Episodes start at rest in the gait's first
 reference pose (the zero pose for most gaits; the bound's crouch), feet on the ground;
 they terminate when |pitch| or |roll| exceeds 10 deg (or on a numerical blow-up, flagged in
@@ -20,17 +26,62 @@ import pybullet as p
 
 from repro import MAX_EPISODE_STEPS
 from repro.errors import ReproError
+from repro.tomlfile import closest
 from repro.sim.action import ACTION_ORIGINS, ActionPath, feedback_gain, get_method
-from repro.sim.feedforward import angle_to_action, load_gait
+from repro.sim.feedforward import Gait, angle_to_action, load_gait
 from repro.sim.physics import Simulation
 from repro.sim.rewards import RewardInputs, load_mix
-from repro.sim.robots import CONTROL_DT_S, load_robot
+from repro.sim.robots import CONTROL_DT_S, Robot, load_robot
 
 FALL_DEG = 10.0
 # Beyond these the simulation has blown up; no gait of either robot comes near them.
 MAX_JOINT_SPEED_RAD_S = 100.0
 MAX_BASE_SPEED_M_S = 20.0
 HEADING_FOLLOW = 0.01  # per control step: the yaw_heading term's heading follows yaw with a 1 s time constant
+OBSERVATIONS = ("paper", "onboard")  # Eq. (4) as in Secs. IV-V; Sec. VI's for the real robot
+
+
+def joint_kind(name: str) -> str:
+    """FR_hip_roll -> hip_roll: what a joint is, without which leg it belongs to."""
+    return name.split("_", 1)[-1]
+
+
+def joint_ratios(robot: Robot, k_b: float | list[float], k_b_joints: dict[str, float] | None) -> np.ndarray:
+    """Per-joint k_b: `k_b` broadcast, then each joint kind of `k_b_joints`, then each joint name of it."""
+    ratios = np.broadcast_to(np.asarray(k_b, dtype=float), (robot.n_joints,)).copy()
+    table = k_b_joints or {}
+    kinds = tuple(dict.fromkeys(joint_kind(name) for name in robot.joint_names))
+    for key in table:
+        if key not in kinds and key not in robot.joint_names:
+            names = [*kinds, *robot.joint_names]
+            raise ReproError(f"k_b_joints: robot '{robot.name}' has no joint or joint kind '{key}'{closest(key, names)}; "
+                             f"allowed: {', '.join(names)}")
+    for j, name in enumerate(robot.joint_names):
+        ratios[j] = table.get(name, table.get(joint_kind(name), ratios[j]))
+    return ratios
+
+
+def legs(robot: Robot) -> tuple[tuple[str, int, int], ...]:
+    """(leg prefix, hip pitch index, knee index) of every leg with both joints (A1: FR, FL, RR, RL)."""
+    names = robot.joint_names
+    return tuple((name.removesuffix("_hip_pitch"), j, names.index(name.removesuffix("_hip_pitch") + "_knee"))
+                 for j, name in enumerate(names)
+                 if name.endswith("_hip_pitch") and name.removesuffix("_hip_pitch") + "_knee" in names)
+
+
+def swinging(gait: Gait, robot: Robot, t: np.ndarray, period_scale: float = 1.0) -> np.ndarray:
+    """(len(t), legs) bool: whether the feedforward swings each leg at times t (s), i.e. a segment
+    that moves a joint of the leg is active (the segments' windows as Gait.reference times them)."""
+    period = gait.period_s * period_scale
+    prefixes = [prefix for prefix, _, _ in legs(robot)]
+    swing = np.zeros((len(t), len(prefixes)), dtype=bool)
+    for segment in gait.segments:
+        tau = (np.mod(t, period) if segment.repeat else t) - segment.start * period
+        active = (tau >= 0.0) & (tau < segment.duration * period)
+        moved = [any(segment.weights[j] != 0.0 for j, name in enumerate(robot.joint_names)
+                     if name.startswith(prefix + "_")) for prefix in prefixes]
+        swing |= np.outer(active, moved)
+    return swing
 
 
 def _wrap_deg(angle: float) -> float:
@@ -62,6 +113,8 @@ class InstructionEnv(gym.Env):
         robot: str | None = None,
         action_origin: str = "range_middle",
         render_mode: str | None = None,
+        observation: str = "paper",
+        k_b_joints: dict[str, float] | None = None,
     ) -> None:
         """max_steps None: no step limit of its own (a TimeLimit wrapper truncates, as for the registered ids)."""
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -79,18 +132,26 @@ class InstructionEnv(gym.Env):
         self.amplitude_scale = amplitude_scale
         self.max_steps = max_steps
         n = self.robot.n_joints
-        k_b_joint = feedback_gain(self.method, k_b, n)
+        if observation not in OBSERVATIONS:
+            raise ReproError(f"observation {observation!r}{closest(observation, OBSERVATIONS)}; allowed: {', '.join(OBSERVATIONS)}")
+        self.observation = observation
+        k_b_joint = feedback_gain(self.method, joint_ratios(self.robot, k_b, k_b_joints), n)
         if self.method.uses_feedforward:
             k_b_joint = k_b_joint * self.gait.feedback_weights
         # theta_ref of every step of an episode, computed once: each step needs it twice (its own
         # feedforward, the next observation's), ~10 % of a training step when evaluated each time
         table_steps = MAX_EPISODE_STEPS if max_steps is None else max_steps
         self._reference_table = self.gait.reference(np.arange(table_steps + 1) * CONTROL_DT_S, period_scale, amplitude_scale)
+        self.legs = legs(self.robot)
+        self._hip_pitch = [hip for _, hip, _ in self.legs]
+        self._knee = [knee for _, _, knee in self.legs]
+        self._swing_table = swinging(self.gait, self.robot, np.arange(table_steps + 1) * CONTROL_DT_S, period_scale)
+        self._leg_angle = np.zeros(len(self.legs))
         self.actions = ActionPath(self.method, k_b_joint, self.robot.lower_rad, self.robot.upper_rad,
                                   self._action_origin(action_origin))
         self._heading_deg = 0.0
         self.sim = Simulation(self.robot, fixed_base=fixed_base, start_pose_rad=self._reference(0))
-        obs_size = 10 + 2 * n + (n if self.method.reference_in_observation else 0)
+        obs_size = (10 if observation == "paper" else 5) + 2 * n + (n if self.method.reference_in_observation else 0)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_size,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)
         self.steps = 0
@@ -115,11 +176,13 @@ class InstructionEnv(gym.Env):
         rotation = np.array(p.getMatrixFromQuaternion(state.base_quat)).reshape(3, 3)
         omega_body = rotation.T @ state.base_ang_vel_world
         v_body = rotation.T @ state.base_lin_vel_world
-        parts = [state.base_quat, omega_body, v_body, state.theta, state.theta_dot]
+        rpy = p.getEulerFromQuaternion(state.base_quat)
+        body = [state.base_quat, omega_body, v_body] if self.observation == "paper" else [rpy[:2], omega_body]
+        parts = [*body, state.theta, state.theta_dot]
         if self.method.reference_in_observation:
             parts.append(theta_ref)
         obs = np.concatenate(parts).astype(np.float32)
-        rpy_deg = np.degrees(p.getEulerFromQuaternion(state.base_quat))
+        rpy_deg = np.degrees(rpy)
         feet_z, feet_contact = self.sim.feet()
         info = {
             "theta": state.theta,
@@ -144,15 +207,42 @@ class InstructionEnv(gym.Env):
         self._heading_deg = 0.0
         if self.render_mode == "human":
             self.render()
-        return self._observe(self._reference(0))
+        return self.observe()
+
+    def observe(self) -> tuple[np.ndarray, dict[str, Any]]:
+        """The observation of the world as it is now (also after something moved the robot from
+        outside, as repro.sim.online does); the next step's leg angular velocity is measured from here."""
+        obs, info = self._observe(self._reference(self.steps))
+        self._leg_angle = self.leg_angles(info["theta"])
+        return obs, info
+
+    @property
+    def reset_pose(self) -> np.ndarray:
+        """Where every episode starts (paper frame, rad): the gait's first reference pose."""
+        return self._reference(0)
+
+    def leg_angles(self, theta: np.ndarray) -> np.ndarray:
+        """theta_leg = theta_hip_pitch + theta_knee / 2 per leg (rad, paper frame): the pitch of the
+        virtual leg from hip to foot, 0 with the foot under the hip, positive with it behind."""
+        return theta[self._hip_pitch] + theta[self._knee] / 2.0
+
+    def _swinging(self, step: int) -> np.ndarray:
+        """Which legs the feedforward swings during control step `step` (from t = step dt)."""
+        if step < len(self._swing_table):
+            return self._swing_table[step]
+        return swinging(self.gait, self.robot, np.array([step * CONTROL_DT_S]), self.period_scale)[0]
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         theta_ref_now = self._reference(self.steps)
         a_ff = angle_to_action(theta_ref_now, self.robot.lower_rad, self.robot.upper_rad)
         a, theta_cmd = self.actions.step(np.asarray(action, dtype=float), a_ff)
         self.sim.step(theta_cmd)
+        swing = self._swinging(self.steps)
         self.steps += 1
         obs, info = self._observe(self._reference(self.steps))
+        leg_angle = self.leg_angles(info["theta"])
+        leg_omega = (leg_angle - self._leg_angle) / CONTROL_DT_S
+        self._leg_angle = leg_angle
         failure = self._failure(obs, info)
         fallen = failure is not None or bool(np.any(np.abs(info["rpy_deg"][:2]) > FALL_DEG))
         yaw = float(info["rpy_deg"][2])
@@ -167,6 +257,8 @@ class InstructionEnv(gym.Env):
                 fallen=fallen,
                 yaw_rate=float(info["omega_world"][2]),
                 yaw_from_heading_deg=_wrap_deg(yaw - self._heading_deg),
+                leg_omega=leg_omega,
+                leg_swing=swing,
             )
         )
         if failure is not None:

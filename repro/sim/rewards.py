@@ -1,10 +1,12 @@
 """Reward terms of the paper (Section IV.D) and the named mixes of Table I (repro/data/rewards.toml).
 
 Angles enter in degrees where the paper says so; velocities in m/s in the robot's heading frame
-(forward = along the body's yaw heading, lateral = left, vertical = world up).
+(forward = along the body's yaw heading, lateral = left, vertical = world up). The online-learning
+terms (paper Sec. VI.B) read only what the real robot measures: the IMU's yaw rate and the legs'
+encoder angles.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Callable
 
@@ -30,6 +32,10 @@ class RewardInputs:
     fallen: bool
     yaw_rate: float = 0.0  # world z angular velocity (rad/s)
     yaw_from_heading_deg: float = 0.0  # yaw minus a heading that follows it slowly (env.HEADING_FOLLOW)
+    # per leg (env.legs order): d(theta_hip_pitch + theta_knee / 2)/dt over the step (rad/s), and
+    # whether the feedforward swings the leg during it (a gait segment moving its joints is active)
+    leg_omega: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    leg_swing: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
 
 def mimic(x: RewardInputs) -> float:
@@ -60,6 +66,19 @@ def yaw_rate(x: RewardInputs) -> float:
     return -abs(x.yaw_rate)
 
 
+def yaw_rate_left(x: RewardInputs) -> float:
+    """Sec. VI.B's turning reward: the yaw rate the IMU measures (rad/s, left = counter-clockwise positive)."""
+    return x.yaw_rate
+
+
+def leg_sweep(x: RewardInputs) -> float:
+    """Sec. VI.B's walking reward without velocity: r = w_sp1 + w_sp2 - w_sw1 - w_sw2 (rad/s), the
+    leg angular velocities of the supporting legs minus those of the swinging legs. A positive
+    w_leg moves the foot backward, so support legs sweeping back and swing legs reaching forward
+    walk the body forward."""
+    return float(x.leg_omega[~x.leg_swing].sum() - x.leg_omega[x.leg_swing].sum())
+
+
 def fall(x: RewardInputs) -> float:
     """A termination penalty: -1 on the step that falls (its weight sets the size)."""
     return -1.0 if x.fallen else 0.0
@@ -86,7 +105,7 @@ def sync(x: RewardInputs) -> float:
 
 TERMS: dict[str, Callable[[RewardInputs], float]] = {
     f.__name__: f for f in (mimic, alive, balance, velocity_step, velocity_walk, velocity_jump, sync,
-                            balance_pitch_roll, yaw_heading, yaw_rate, fall)
+                            balance_pitch_roll, yaw_heading, yaw_rate, fall, yaw_rate_left, leg_sweep)
 }
 
 
