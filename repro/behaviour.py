@@ -17,4 +17,7 @@ BEHAVIOUR = 1
 # value equals it keeps its key. Any other value, a changed default included, enters the key.
 BASELINES: dict[str, object] = {
     "action_origin": "range_middle",  # Eq. (8)'s literal mapping of IML's a_fb = 0
+    "observation": "paper",  # Eq. (4)'s observation, as in Secs. IV-V
+    "k_b_joints": {},  # no per-joint-kind ratios: k_b alone
+    "online": {},  # an episodic run with resets (not Sec. VI.B's online learning)
 }

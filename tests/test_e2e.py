@@ -41,8 +41,8 @@ def test_every_smoke_run_trains_once_with_a_clean_curve(smoke_all: dict) -> None
     assert run.returncode == 0, run.stdout + run.stderr
     configs = _configs()
     assert len(configs) == 23
-    # Fig. 7's k_b = 0.5 run is Fig. 5's INL run (one key): trained once, then copied
-    assert "\n23 runs: 1 cache hit, 22 trained (" in run.stdout
+    # Fig. 7's k_b = 0.5 run is Fig. 5's INL run (one key): trained once, then copied; Fig. 16 adds its 2 online runs
+    assert "\n25 runs: 1 cache hit, 24 trained (" in run.stdout
     assert all(f"{figure} uses the runs of fig8" in run.stdout for figure in ("fig10", "fig12"))
     assert "cache hit   fig7/INL_kb0.5_biped_stepping_s0_smoke: copied from " in run.stdout
     for config in configs:
@@ -67,7 +67,7 @@ def test_fig12_measures_the_range_of_every_fig8_and_fig9_policy(smoke_all: dict)
 def test_plot_all_draws_every_figure_and_misses_no_run(smoke_all: dict) -> None:
     plot: subprocess.CompletedProcess = smoke_all["plot"]
     assert plot.returncode == 0, plot.stdout + plot.stderr
-    expected = [f"{figure}_smoke.{ext}" for figure in [*CURVE_FIGURES, "fig12"] for ext in ("png", "pdf")]
+    expected = [f"{figure}_smoke.{ext}" for figure in [*CURVE_FIGURES, "fig12", "fig16"] for ext in ("png", "pdf")]
     for figure in ("fig10", "fig11"):
         expected += [f"{figure}_{gait}_smoke.png" for gait in load_spec(figure).sources[0].gaits]
     assert sorted(p.name for p in smoke_all["figures"].iterdir()) == sorted(expected)
@@ -85,7 +85,7 @@ def test_second_run_is_a_cache_hit_that_changes_no_file(smoke_all: dict, repro) 
     again = repro(*RUN, results=results)
     assert again.returncode == 0, again.stdout + again.stderr
     lines = again.stdout.splitlines()
-    assert sum(line.startswith("cache hit ") for line in lines) == 23 and "23 runs: 23 cache hit" in again.stdout
+    assert sum(line.startswith("cache hit ") for line in lines) == 25 and "25 runs: 25 cache hit" in again.stdout
     assert not any(line.startswith(("start ", "done ")) for line in lines)
     assert _files(results) == before
 
@@ -96,7 +96,7 @@ def test_list_and_status_label_smoke_runs(smoke_all: dict, repro) -> None:
     assert "18 runs: 18 missing" in listing  # the full-size grid is untouched by smoke runs
     assert listing.count("done  [smoke]") == 6
     status = repro("status", results=results).stdout
-    assert status.count("done  [smoke]") == 23 and "fig7/INL_kb0.5_biped_stepping_s0_smoke-" in status
+    assert status.count("done  [smoke]") == 25 and "fig7/INL_kb0.5_biped_stepping_s0_smoke-" in status
     assert "fig12" not in status, "adaptation outputs are not run folders"
 
 

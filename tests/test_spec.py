@@ -159,7 +159,7 @@ def test_a_plot_table_in_a_derived_spec_is_refused_not_ignored(tmp_path: Path) -
 
 
 def test_every_paper_figure_spec_is_valid() -> None:
-    assert figure_names() == ["fig5", "fig6", "fig7", "fig8", "fig9", "fig10", "fig11", "fig12"]
+    assert figure_names() == ["fig5", "fig6", "fig7", "fig8", "fig9", "fig10", "fig11", "fig12", "fig16"]
     for figure in figure_names():
         load_spec(figure)
 
@@ -353,3 +353,71 @@ def test_a_variant_below_one_update_is_refused_with_its_table_named(tmp_path: Pa
     with pytest.raises(ReproError, match=r"myfig.toml: \[variants.huge\]: key 'steps' = 40960 is less than one PPO "
                                          r"update \(buffer_size = 81920\)"):
         expand(spec)
+
+
+# --- the reduced observation, per-joint ratios and online specs ------------------------------------
+
+ONLINE = (ROOT / "experiments" / "fig16.toml").read_text()
+BAD_ONLINE = {
+    "observation": (('observation = "onboard"', 'observation = "onbord"'),
+                    ["'observation'", "'onbord'", "did you mean 'onboard'", "allowed: paper, onboard"]),
+    "joint kind": (("k_b_joints = { hip_roll = 0.15 }", "k_b_joints = { hip_rol = 0.15 }"),
+                   ["[tasks.turn]", "'k_b_joints'", "'hip_rol'", "did you mean 'hip_roll'", "hip_pitch, knee, FR_hip_roll"]),
+    "joint ratio range": (("k_b_joints = { hip_roll = 0.15 }", "k_b_joints = { hip_roll = 3 }"),
+                          ["[tasks.turn]", "'k_b_joints.hip_roll'", "3", "[0.0, 2.0]"]),
+    "learn_s not whole steps": (("learn_s = 3.3 ", "learn_s = 3.305 "),
+                                ["[episode]", "'learn_s'", "3.305", "whole number of 0.01 s control steps"]),
+    "episode key missing": (("start_s = 1.2 ", ""), ["[episode]", "missing required key(s): start_s"]),
+    "buffer not one episode": (("buffer_size = 330", "buffer_size = 320"),
+                               ["[ppo]", "buffer_size = 320", "n_envs = 1 and buffer_size = 330", "one update per episode"]),
+    "method without feedforward": (('method = "INL"', 'method = "IML"'), ["'method'", "'IML'", "allowed: INL, INL-RO"]),
+    "task unknown key": (('reward = "online_turn"', 'rewards = "online_turn"'),
+                         ["[tasks.turn]", "unknown key 'rewards'", "did you mean 'reward'"]),
+    "task reward": (('reward = "online_turn"', 'reward = "online_trun"'), ["[tasks.turn]", "'online_trun'", "online_turn"]),
+    "gait of other robot": (('gait = "a1_trot"', 'gait = "biped_walk"'), ["key 'gait'", "'biped_walk'", "robot 'biped'"]),
+    "smoke key": (("minutes = 0.2", "steps = 660"), ["[smoke]", "unknown key 'steps'", "allowed keys: minutes, ppo, seeds"]),
+    "minutes": (("minutes = 20.0 ", "minutes = 0 "), ["'minutes'", "0", "[0.001, 1440.0]"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_ONLINE))
+def test_a_bad_online_spec_names_file_key_value_allowed(case: str, tmp_path: Path) -> None:
+    (old, new), expected = BAD_ONLINE[case]
+    assert old in ONLINE
+    path = write(tmp_path, ONLINE.replace(old, new, 1))
+    with pytest.raises(ReproError) as error:
+        load_spec(str(path))
+    message = str(error.value)
+    assert str(path) in message and "\n" not in message
+    for part in expected:
+        assert part in message, message
+
+
+def test_fig16_expands_to_one_run_per_task_and_seed_of_about_20_simulated_minutes() -> None:
+    runs = expand(load_spec("fig16"))
+    assert [(c.name, c.variant, c.reward) for c in runs[::3]] == [
+        ("INL_a1_trot_turn_s0", "turn", "online_turn"), ("INL_a1_trot_forward_s0", "forward", "online_forward")]
+    turn, forward = runs[0], runs[3]
+    assert (turn.k_b, turn.k_b_joints, forward.k_b, forward.k_b_joints) == (0.0, {"hip_roll": 0.15}, 0.07, {"hip_roll": 0.0})
+    assert turn.online == {"learn_steps": 330, "update_steps": 100, "recover_steps": 120, "start_steps": 120}
+    assert turn.steps == 218 * 330 and turn.observation == "onboard"  # 218 episodes of 5.5 s: 19.98 minutes
+    assert RunConfig.from_dict(turn.to_dict()) == turn
+    assert [c.steps for c in expand(load_spec("fig16"), smoke=True)] == [660, 660]
+
+
+def test_a_curves_spec_takes_the_observation_and_joint_ratios_for_its_feedback_runs(tmp_path: Path) -> None:
+    spec = load_spec(str(write(tmp_path, GOOD.replace("seeds = 2", 'seeds = 2\nobservation = "onboard"\n'
+                                                      "k_b_joints = { hip_roll = 0.0, L_knee = 0.2 }"))))
+    runs = expand(spec)
+    assert {c.observation for c in runs} == {"onboard"}
+    assert {(c.method, str(c.k_b_joints)) for c in runs} == {("IML", "{}"), ("INL", "{'hip_roll': 0.0, 'L_knee': 0.2}")}
+
+
+def test_a_run_config_written_before_the_new_fields_reads_with_their_baselines() -> None:
+    from repro.behaviour import BASELINES
+
+    old = {k: v for k, v in expand(load_spec("fig5"))[0].to_dict().items()
+           if k not in ("observation", "k_b_joints", "online")}
+    config = RunConfig.from_dict(old)
+    assert (config.observation, config.k_b_joints, config.online) == (
+        BASELINES["observation"], BASELINES["k_b_joints"], BASELINES["online"])

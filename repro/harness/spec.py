@@ -8,7 +8,7 @@ and what is allowed.
 import math
 import re
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +21,7 @@ from repro.tomlfile import check_keys, closest, expect_number, read_toml
 PPO_FILE = paths.DATA_DIR / "ppo.toml"
 PROFILES_FILE = paths.DATA_DIR / "profiles.toml"
 LITERAL = "literal"  # the profile that is the paper as written
-KINDS = ("curves", "adaptation", "snapshots")
+KINDS = ("curves", "adaptation", "snapshots", "online")
 METHODS = tuple(ACTION_METHODS)
 FEEDBACK_ONLY = tuple(m for m, method in ACTION_METHODS.items() if not method.uses_feedforward)  # a = a_fb: k_b
 FEEDBACK_ONLY_K_B = 1.0  # plays no part, so these expand once per seed, recorded with k_b 1
@@ -39,8 +39,18 @@ VARIANT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9.-]{0,31}")  # part of run fold
 MAX_SEEDS = 1000  # far beyond any study; a typo of 10**9 seeds must fail here, not hang expanding the grid
 
 _CURVES_REQUIRED = {"title", "kind", "robot", "gaits", "methods", "steps"}
-_CURVES_OPTIONAL = {"k_b", "smoke", "reward", "seeds", "ppo", "variants", "plot", "profile"}
+_CURVES_OPTIONAL = {"k_b", "smoke", "reward", "seeds", "ppo", "variants", "plot", "profile", "observation", "k_b_joints"}
 _DERIVED_REQUIRED = {"title", "kind", "source"}
+_ONLINE_REQUIRED = {"title", "kind", "robot", "gait", "method", "minutes", "episode", "tasks"}
+_ONLINE_OPTIONAL = {"observation", "seeds", "ppo", "smoke", "plot"}
+_ONLINE_SMOKE_KEYS = {"minutes"}, {"seeds", "ppo"}
+_TASK_REQUIRED = {"reward", "k_b"}
+_TASK_OPTIONAL = {"k_b_joints"}
+# An online run's episode (paper Sec. VI.B: about 5.5 s): the robot learns for `learn_s`, then walks on
+# the feedforward alone while PPO updates (`update_s`, simulated time, not wall-clock) and for
+# `recover_s` more; `start_s` of feedforward alone come before the first episode (stepping in place).
+EPISODE_KEYS = ("learn_s", "update_s", "recover_s", "start_s")
+ONLINE_CHECKPOINT_EPISODES = 10  # at most ~1 simulated minute of learning lost to a crash
 _SMOKE_REQUIRED = {"steps"}
 _SMOKE_OPTIONAL = {"seeds", "ppo"}
 # A spec without [smoke] gets this one, the block every paper spec writes out: two PPO updates of
@@ -101,6 +111,11 @@ class RunConfig:
     variant: str = ""
     action_origin: str = "range_middle"  # IML's a_fb = 0: Eq. (8)'s range middle, or the reset pose
     profile: str = "literal"  # a label: the profile's settings are in the fields above
+    observation: str = "paper"  # Eq. (4), or Sec. VI's "onboard" (no linear velocity; roll and pitch)
+    k_b_joints: dict[str, float] = field(default_factory=dict)  # ratio per joint kind or name, over k_b
+    # an online run (kind "online", repro.rl.online): its episode in control steps, EPISODE_STEPS keys;
+    # empty for an episodic run with resets
+    online: dict[str, int] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -108,12 +123,20 @@ class RunConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "RunConfig":
         """Inverse of to_dict; a dict with missing or extra fields raises ValueError (a stale file).
-        A missing `variant` is "": folders written before specs had [variants] lack it."""
+        Fields added after the first runs take their defaults (`variant` "": folders written before
+        specs had [variants] lack it)."""
         names = {f.name for f in fields(cls)}
-        data = {"variant": "", "action_origin": "range_middle", "profile": "literal", **data}
+        defaults = {f.name: f.default_factory() if f.default_factory is not MISSING else f.default
+                    for f in fields(cls) if f.name in _LATER_FIELDS}
+        data = {**defaults, **data}
         if set(data) != names:
             raise ValueError(f"run config fields {sorted(data)} differ from {sorted(names)}")
-        return cls(**{**data, "k_b": float(data["k_b"]), "ppo": dict(data["ppo"])})
+        return cls(**{**data, "k_b": float(data["k_b"]), "ppo": dict(data["ppo"]),
+                      "k_b_joints": dict(data["k_b_joints"]), "online": dict(data["online"])})
+
+
+_LATER_FIELDS = ("variant", "action_origin", "profile", "observation", "k_b_joints", "online")
+EPISODE_STEPS = tuple(key.replace("_s", "_steps") for key in EPISODE_KEYS)  # RunConfig.online's keys
 
 
 @dataclass(frozen=True)
@@ -135,6 +158,16 @@ class Variant:
     smoke_ppo: dict[str, Any]
     reward: str | None = None  # a reward mix in place of the spec's (or the gait's)
     action_origin: str | None = None  # for the spec's IML and IML-RO runs
+
+
+@dataclass(frozen=True)
+class Task:
+    """One [tasks.NAME] table of an online spec: what the robot is rewarded for and which joints learn."""
+
+    name: str
+    reward: str
+    k_b: float
+    k_b_joints: dict[str, float]
 
 
 @dataclass(frozen=True)
@@ -173,6 +206,10 @@ class Spec:
     variants: tuple[Variant, ...] = ()
     sources: tuple["Spec", ...] = ()
     profile: Profile | None = None  # None: literal
+    observation: str = "paper"
+    k_b_joints: dict[str, float] | None = None  # curves: over every INL run's k_b
+    tasks: tuple[Task, ...] = ()  # online: one run per task and seed
+    episode: dict[str, int] | None = None  # online: RunConfig.online
 
 
 def figure_names() -> list[str]:
@@ -274,6 +311,8 @@ def _load_raw(path: Path, chain: tuple[Path, ...], profile: str | None) -> tuple
     title = raw.get("title")
     if not isinstance(title, str) or not title.strip():
         raise ReproError(f"{where}: key 'title' = {title!r}; allowed: a non-empty string")
+    if kind == "online":
+        return _online(path, raw, title), raw
     if kind != "curves":
         if "plot" in raw:  # its keys shape curves; accepted here, they would be silently ignored
             raise ReproError(f"{where}: key 'plot' is not allowed in a spec of kind '{kind}' ([plot] with "
@@ -299,10 +338,125 @@ def _load_raw(path: Path, chain: tuple[Path, ...], profile: str | None) -> tuple
     if plot.get("curve_by") == "variant" and not variants:
         raise ReproError(f"{where}: [plot] key 'curve_by' = 'variant' but the spec has no [variants.NAME] tables; "
                          f"allowed: {', '.join(a for a in CURVE_BY if a != 'variant')}, or add [variants]")
+    observation = _observation(where, raw.get("observation", "paper"))
+    k_b_joints = _k_b_joints(where, "k_b_joints", raw["k_b_joints"], robot) if "k_b_joints" in raw else None
     return Spec(
         figure=path.stem, path=path, title=title, kind=kind, plot=plot, robot=robot, gaits=gaits,
         methods=methods, k_b=k_b, reward=reward, steps=steps, seeds=seeds, ppo=ppo, smoke=smoke, variants=variants,
+        observation=observation, k_b_joints=k_b_joints,
     ), raw
+
+
+def _observation(where: str, value: Any) -> str:
+    from repro.sim.env import OBSERVATIONS
+
+    return _one_of(where, "observation", value, OBSERVATIONS)
+
+
+def _k_b_joints(where: str, key: str, value: Any, robot: str) -> dict[str, float]:
+    """{joint kind or joint name: ratio in the k_b range} for the spec's robot (repro.sim.env.joint_ratios)."""
+    from repro.sim.env import joint_kind
+    from repro.sim.robots import load_robot
+
+    names = load_robot(robot).joint_names
+    allowed = [*dict.fromkeys(joint_kind(name) for name in names), *names]
+    if not isinstance(value, dict) or not value:
+        raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: a table of joint kind or joint name = ratio, "
+                         f"e.g. {{ hip_roll = 0.15 }}; names for robot '{robot}': {', '.join(allowed)}")
+    low, high = K_B_RANGE
+    for joint, ratio in value.items():
+        if joint not in allowed:
+            raise ReproError(f"{where}: key '{key}' names '{joint}'{closest(joint, allowed)}, not a joint kind or "
+                             f"joint of robot '{robot}'; allowed: {', '.join(allowed)}")
+        _number(where, f"{key}.{joint}", ratio, low, high)
+    return {joint: float(ratio) for joint, ratio in value.items()}
+
+
+def _online(path: Path, raw: dict[str, Any], title: str) -> Spec:
+    """An online spec (paper Sec. VI.B): one robot learning on intermittent episodes, never reset."""
+    where = str(path)
+    check_keys(where, raw, _ONLINE_REQUIRED, _ONLINE_OPTIONAL)
+    robot = _robot(where, raw["robot"])
+    if not isinstance(raw["gait"], str):
+        raise ReproError(f"{where}: key 'gait' = {raw['gait']!r}; allowed: one gait name of robot '{robot}' (one robot learns)")
+    gait = _gaits(where, [raw["gait"]], robot, key="gait")[0]
+    feedforward = tuple(m for m in METHODS if m not in FEEDBACK_ONLY)
+    method = _one_of(where, "method", raw["method"], feedforward)  # between episodes it walks on the feedforward
+    observation = _observation(where, raw.get("observation", "paper"))
+    episode = _episode(where, raw["episode"])
+    ppo = merge_ppo(where, "ppo", load_ppo_defaults(), raw.get("ppo", {}))
+    _one_episode_per_update(where, "ppo", ppo, episode)
+    tasks_raw = raw["tasks"]
+    if not isinstance(tasks_raw, dict) or not tasks_raw or not all(isinstance(t, dict) for t in tasks_raw.values()):
+        raise ReproError(f"{where}: key 'tasks' = {tasks_raw!r}; allowed: one or more tables [tasks.NAME] with "
+                         f"{', '.join(sorted(_TASK_REQUIRED | _TASK_OPTIONAL))}")
+    tasks = []
+    low, high = K_B_RANGE
+    for name, table in tasks_raw.items():
+        twhere = f"{where}: [tasks.{name}]"
+        if not VARIANT_NAME.fullmatch(name):
+            raise ReproError(f"{twhere} name {name!r}; allowed: 1-32 letters, digits, '.' or '-' "
+                             "(it becomes part of run folder names), starting with a letter or digit")
+        check_keys(twhere, table, _TASK_REQUIRED, _TASK_OPTIONAL)
+        joints = _k_b_joints(twhere, "k_b_joints", table["k_b_joints"], robot) if "k_b_joints" in table else {}
+        tasks.append(Task(name, _reward(twhere, table["reward"]), _number(twhere, "k_b", table["k_b"], low, high), joints))
+    seeds = _count(where, "seeds", raw.get("seeds", DEFAULT_SEEDS), MAX_SEEDS)
+    steps = _online_steps(where, "minutes", raw["minutes"], episode)
+    smoke_raw = raw.get("smoke", {"minutes": raw["minutes"]})
+    if not isinstance(smoke_raw, dict):
+        raise ReproError(f"{where}: key 'smoke' = {smoke_raw!r}; allowed: a table ([smoke] with minutes, seeds, [smoke.ppo])")
+    swhere = f"{where}: [smoke]"
+    check_keys(swhere, smoke_raw, *_ONLINE_SMOKE_KEYS)
+    smoke_ppo = merge_ppo(where, "smoke.ppo", ppo, smoke_raw.get("ppo", {}))
+    _one_episode_per_update(where, "smoke.ppo", smoke_ppo, episode)
+    smoke = Smoke(steps=_online_steps(swhere, "minutes", smoke_raw["minutes"], episode),
+                  seeds=_count(swhere, "seeds", smoke_raw.get("seeds", DEFAULT_SMOKE_SEEDS), MAX_SEEDS), ppo=smoke_ppo)
+    plot = raw.get("plot", {})
+    if not isinstance(plot, dict):
+        raise ReproError(f"{where}: key 'plot' = {plot!r}; allowed: a table ([plot] with smoothing)")
+    check_keys(f"{where}: [plot]", plot, set(), {"smoothing"})
+    if "smoothing" in plot:
+        _count(f"{where}: [plot]", "smoothing", plot["smoothing"])
+    return Spec(figure=path.stem, path=path, title=title, kind="online", plot=dict(plot), robot=robot, gaits=(gait,),
+                methods=(method,), steps=steps, seeds=seeds, ppo=ppo, smoke=smoke, observation=observation,
+                tasks=tuple(tasks), episode=episode)
+
+
+def _episode(where: str, value: Any) -> dict[str, int]:
+    """[episode] in seconds of simulated time -> control steps (RunConfig.online); each a whole number of 10 ms steps."""
+    from repro.sim.robots import CONTROL_DT_S
+
+    ewhere = f"{where}: [episode]"
+    if not isinstance(value, dict):
+        raise ReproError(f"{where}: key 'episode' = {value!r}; allowed: a table ([episode] with {', '.join(EPISODE_KEYS)})")
+    check_keys(ewhere, value, set(EPISODE_KEYS))
+    steps = {}
+    for key, name in zip(EPISODE_KEYS, EPISODE_STEPS):
+        seconds = _number(ewhere, key, value[key], 0.0, 3600.0)
+        count = round(seconds / CONTROL_DT_S)
+        if abs(count * CONTROL_DT_S - seconds) > 1e-9 or (key == "learn_s" and count < 2):
+            raise ReproError(f"{ewhere}: key '{key}' = {value[key]!r}; allowed: a whole number of {CONTROL_DT_S:g} s "
+                             f"control steps{' (at least 2)' if key == 'learn_s' else ''}, in seconds")
+        steps[name] = count
+    return steps
+
+
+def _one_episode_per_update(where: str, table: str, ppo: dict[str, Any], episode: dict[str, int]) -> None:
+    """One robot, and each PPO update right after the episode it learns from: one rollout = one episode."""
+    learn = episode["learn_steps"]
+    if ppo["n_envs"] != 1 or ppo["buffer_size"] != learn:
+        raise ReproError(f"{where}: [{table}] n_envs = {ppo['n_envs']}, buffer_size = {ppo['buffer_size']}; allowed for "
+                         f"kind 'online': n_envs = 1 and buffer_size = {learn} (one robot; one update per episode "
+                         f"of learn_s = {learn} control steps)")
+
+
+def _online_steps(where: str, key: str, value: Any, episode: dict[str, int]) -> int:
+    """Simulated minutes -> learning steps of the whole number of episodes closest to them (at least 1)."""
+    minutes = _number(where, key, value, 1e-3, 24 * 60.0)
+    from repro.sim.robots import CONTROL_DT_S
+
+    episode_s = sum(episode[name] for name in EPISODE_STEPS if name != "start_steps") * CONTROL_DT_S
+    return max(1, round(minutes * 60.0 / episode_s)) * episode["learn_steps"]
 
 
 def _variants(where: str, value: Any, ppo: dict[str, Any], smoke_steps: int,
@@ -377,19 +531,19 @@ def _robot(where: str, value: Any) -> str:
     return _one_of(where, "robot", value, robot_names())
 
 
-def _gaits(where: str, value: Any, robot: str) -> tuple[str, ...]:
+def _gaits(where: str, value: Any, robot: str, key: str = "gaits") -> tuple[str, ...]:
     from repro.sim.feedforward import gait_names, load_gait
 
-    gaits = _string_list(where, "gaits", value, gait_names())
+    gaits = _string_list(where, key, value, gait_names())
     for gait in gaits:
         try:
             gait_robot = load_gait(gait).robot
         except ReproError as exc:
-            raise ReproError(f"{where}: key 'gaits' has value {gait!r}, whose gait file is invalid: {exc}") from None
+            raise ReproError(f"{where}: key '{key}' has value {gait!r}, whose gait file is invalid: {exc}") from None
         if gait_robot != robot:
             mine = [g for g in gait_names() if g.startswith(f"{robot}_")]
             raise ReproError(
-                f"{where}: key 'gaits' has value {gait!r}, a gait of robot '{gait_robot}', but robot = '{robot}'; "
+                f"{where}: key '{key}' has value {gait!r}, a gait of robot '{gait_robot}', but robot = '{robot}'; "
                 f"allowed for '{robot}': {', '.join(mine) or 'see repro gait list'}"
             )
     return gaits
@@ -563,6 +717,8 @@ def expand(spec: Spec, smoke: bool = False, seeds: int | None = None) -> list[Ru
     if spec.sources:
         return [run for source in spec.sources for run in expand(source, smoke, seeds)]
     assert spec.ppo is not None and spec.smoke is not None
+    if spec.kind == "online":
+        return _expand_online(spec, smoke, seeds)
     if smoke:
         steps, n_seeds = spec.smoke.steps, spec.smoke.seeds
     else:
@@ -590,6 +746,24 @@ def expand(spec: Spec, smoke: bool = False, seeds: int | None = None) -> list[Ru
                                 robot=spec.robot, gait=gait, method=method, k_b=k_b, reward=variant.reward or reward,
                                 steps=steps, seed=seed, ppo=dict(ppo), smoke=smoke, checkpoint_every=checkpoint_every,
                                 variant=variant.name, action_origin=origin, profile=profile.name,
+                                observation=spec.observation,
+                                k_b_joints={} if method in FEEDBACK_ONLY else dict(spec.k_b_joints or {}),
                             )
                         )
     return runs
+
+
+def _expand_online(spec: Spec, smoke: bool, seeds: int | None) -> list[RunConfig]:
+    """One run per task and seed (run name METHOD_GAIT_TASK_sN); the task is a label, its settings are keyed."""
+    assert spec.ppo is not None and spec.smoke is not None and spec.episode is not None
+    steps, n_seeds, ppo = (spec.smoke.steps, spec.smoke.seeds, spec.smoke.ppo) if smoke else (spec.steps, spec.seeds, spec.ppo)
+    learn = spec.episode["learn_steps"]
+    method, gait = spec.methods[0], spec.gaits[0]
+    return [
+        RunConfig(figure=spec.figure, name=f"{method}_{gait}_{task.name}_s{seed}{'_smoke' if smoke else ''}",
+                  robot=spec.robot, gait=gait, method=method, k_b=task.k_b, reward=task.reward, steps=steps, seed=seed,
+                  ppo=dict(ppo), smoke=smoke, checkpoint_every=learn if smoke else ONLINE_CHECKPOINT_EPISODES * learn,
+                  variant=task.name, profile=(spec.profile or Profile(LITERAL, "", ACTION_ORIGINS[0], {})).name,
+                  observation=spec.observation, k_b_joints=dict(task.k_b_joints), online=dict(spec.episode))
+        for task in spec.tasks for seed in range(seeds if seeds is not None else n_seeds)
+    ]

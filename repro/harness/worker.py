@@ -178,7 +178,10 @@ def _attempt(config: RunConfig, run: Path, meta_base: dict, outcome: dict, resum
         _worker["in_run"] = True
         if _worker["interrupted"]:  # Ctrl-C came while this attempt was set up: it must not train to the end
             raise KeyboardInterrupt
-        from repro.rl.train import train
+        if config.online:  # kind "online": one robot learning without resets (paper Sec. VI.B)
+            from repro.rl.online import train_online as train
+        else:
+            from repro.rl.train import train
 
         note = train(config, run)
     except KeyboardInterrupt:

@@ -1,0 +1,167 @@
+"""Train one online run (paper Sec. VI.B): one robot, never reset, one PPO update after each episode.
+
+The loop below is the whole method. SB3's PPO (InstructionPPO, the settings of repro/data/ppo.toml
+and the spec) collects one rollout of `learn_steps` samples, which is exactly one episode of the
+OnlineEnv (repro.sim.online): the robot learns for learn_steps, then at the episode's end the env's
+reset() walks it on the feedforward alone through the update and the recovery, in simulated time.
+Then PPO updates on that episode, and the episode's row goes into curve.csv: the columns every run
+has (timesteps = learning steps so far, ep_rew_mean = this episode's reward) and ONLINE_COLUMNS.
+
+Checkpoints hold the model, the curve and the robot's state (world_N.json, beside the model): a
+resumed run continues from the robot as it was at the checkpoint (pose, velocities, gait phase,
+falls so far), not from the reset pose; contacts restart, so the continuation is close to the
+uninterrupted run, not equal to it. Checkpoints come every `checkpoint_every` learning steps.
+"""
+
+import dataclasses
+import io
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from repro.errors import ReproError, TrainingDiverged
+from repro.files import (
+    CKPT_DIR,
+    CKPT_STATE,
+    CURVE_COLUMNS,
+    CURVE_FILE,
+    POLICY_FILE,
+    PROGRESS_FILE,
+    atomic_write_bytes,
+    atomic_write_json,
+    atomic_write_text,
+    csv_text,
+    prune_checkpoints,
+    read_curve,
+)
+from repro.rl.train import InstructionPPO, build_model, save_policy
+from repro.sim.env import InstructionEnv
+from repro.sim.online import OnlineEnv, Schedule, World
+from repro.sim.robots import CONTROL_DT_S
+
+# per episode, after the columns of every curve: its number, simulated minutes at its end (after its
+# feedforward stretch), the mean yaw rate while learning (rad/s, left positive), the displacement
+# while learning along the run's initial heading (m), falls so far (the whole run), and this
+# episode's falls while learning and while on the feedforward alone
+ONLINE_COLUMNS = ("episode", "sim_minutes", "yaw_rate_mean", "forward_m", "falls", "falls_learning", "falls_feedforward")
+COLUMNS = CURVE_COLUMNS + ONLINE_COLUMNS
+
+
+def make_online_env(config: Any) -> DummyVecEnv:
+    """The run's one robot: an InstructionEnv without a step limit inside an OnlineEnv."""
+    def one() -> OnlineEnv:
+        env = InstructionEnv(gait=config.gait, method=config.method, k_b=config.k_b, reward=config.reward,
+                             observation=config.observation, k_b_joints=config.k_b_joints, max_steps=None)
+        return OnlineEnv(env, Schedule(**config.online))
+
+    return DummyVecEnv([one])
+
+
+def train_online(config: Any, run_dir: Path) -> str:
+    """Train `config` (an online RunConfig) into `run_dir`, resuming if possible; returns how it started."""
+    torch.set_num_threads(1)
+    torch.distributions.Distribution.set_default_validate_args(False)  # as repro.rl.train does
+    run_dir.mkdir(parents=True, exist_ok=True)
+    vec = make_online_env(config)
+    robot: OnlineEnv = vec.envs[0]
+    try:
+        model, rows, note = _resume(run_dir, vec, robot)
+        if model is None:
+            model = build_model(config, vec, run_dir / "tb")
+        model.tensorboard_log = str(run_dir / "tb")
+        total, callback = model._setup_learn(int(config.steps) - model.num_timesteps, None, reset_num_timesteps=False,
+                                             tb_log_name="ppo")  # a fresh run's first reset: stepping in place
+        started, wall_before = time.monotonic(), float(rows[-1]["wall_s"]) if rows else 0.0
+        last_ckpt = model.num_timesteps
+        while model.num_timesteps < total:
+            row_start, steps_before = time.monotonic(), model.num_timesteps
+            model.collect_rollouts(vec, callback, model.rollout_buffer, model.n_steps)  # one episode, then its reset
+            model._update_current_progress_remaining(model.num_timesteps, total)
+            model.dump_logs(len(rows) + 1)  # the episode's return into tb/, as learn() logs it
+            model.train()  # PPO on that episode, while (in simulated time) the robot walked on the feedforward
+            _check_finite(model)
+            rows.append(_row(model, robot, len(rows) + 1, wall_before + time.monotonic() - started,
+                             (model.num_timesteps - steps_before) / max(time.monotonic() - row_start, 1e-9)))
+            if model.num_timesteps >= total or model.num_timesteps + model.n_steps - last_ckpt > config.checkpoint_every:
+                save_checkpoint(run_dir, model, rows, robot.world())
+                last_ckpt = model.num_timesteps
+            else:
+                atomic_write_text(run_dir / CURVE_FILE, csv_text(rows, COLUMNS))
+            atomic_write_json(run_dir / PROGRESS_FILE, {"timesteps": model.num_timesteps, "total": int(config.steps),
+                                                        "steps_per_s": rows[-1]["steps_per_s"], "time": time.time()})
+        save_policy(model, run_dir / POLICY_FILE)
+        return note
+    finally:
+        vec.close()
+
+
+def _check_finite(model: InstructionPPO) -> None:
+    """After each update, as episodic training checks it: finite losses, a positive std, finite weights."""
+    for name in ("train/loss", "train/value_loss", "train/policy_gradient_loss", "train/std"):
+        value = model.logger.name_to_value.get(name)
+        if value is not None and not (np.isfinite(value) and (value > 0.0 or name != "train/std")):
+            raise TrainingDiverged(f"{name.removeprefix('train/')} = {value} after the update", model.num_timesteps)
+    for name, tensor in model.policy.state_dict().items():
+        if not torch.isfinite(tensor).all():
+            raise TrainingDiverged(f"non-finite values in network parameter '{name}'", model.num_timesteps)
+
+
+def _row(model: InstructionPPO, robot: OnlineEnv, number: int, wall_s: float, steps_per_s: float) -> dict[str, Any]:
+    """The curve row of the episode just learned on (the one the env's reset has just finished)."""
+    (episode,) = robot.finished
+    robot.finished.clear()
+    failures = sum(failed for _, _, failed in model.episodes)
+    model.episodes.clear()
+    return {
+        "timesteps": int(model.num_timesteps), "ep_rew_mean": episode.reward, "ep_rew_std": 0.0,
+        "ep_len_mean": float(episode.steps), "episodes": 1, "failures": failures, "wall_s": round(wall_s, 3),
+        "steps_per_s": round(steps_per_s, 1), "episode": number, "sim_minutes": round(robot.sim_minutes, 6),
+        "yaw_rate_mean": episode.yaw_rate_sum / episode.steps, "forward_m": robot.forward_m(episode),
+        "falls": robot.falls, "falls_learning": episode.falls_learning, "falls_feedforward": episode.falls_feedforward,
+    }
+
+
+def save_checkpoint(run_dir: Path, model: InstructionPPO, rows: list[dict[str, Any]], world: World) -> None:
+    """Model and world first, then the curve, then the pointer naming both: a crash between leaves the old set valid."""
+    ckpt = run_dir / CKPT_DIR
+    ckpt.mkdir(exist_ok=True)
+    steps = int(model.num_timesteps)
+    buffer = io.BytesIO()
+    model.save(buffer)
+    atomic_write_bytes(ckpt / f"model_{steps}.zip", buffer.getvalue())
+    atomic_write_json(ckpt / f"world_{steps}.json", dataclasses.asdict(world))
+    atomic_write_text(run_dir / CURVE_FILE, csv_text(rows, COLUMNS))
+    atomic_write_json(ckpt / CKPT_STATE, {"timesteps": steps, "rows": len(rows), "model": f"model_{steps}.zip",
+                                          "world": f"world_{steps}.json"})
+    prune_checkpoints(ckpt, keep=f"model_{steps}.zip")
+    for old in ckpt.glob("world_*.json"):
+        if old.name != f"world_{steps}.json":
+            old.unlink()
+
+
+def _resume(run_dir: Path, vec: DummyVecEnv, robot: OnlineEnv) -> tuple[InstructionPPO | None, list[dict[str, Any]], str]:
+    """The last checkpoint's model and curve rows, and the robot put back as it was there."""
+    state_path = run_dir / CKPT_DIR / CKPT_STATE
+    rows: list[dict[str, Any]] = read_curve(run_dir / CURVE_FILE) if (run_dir / CURVE_FILE).exists() else []
+    if not state_path.exists():
+        return None, [], "fresh start" if not rows else f"no checkpoint: discarded {len(rows)} curve rows"
+    state = json.loads(state_path.read_text())
+    kept = [r for r in rows if int(r["timesteps"]) <= state["timesteps"]]
+    if len(kept) != state["rows"] or "world" not in state:
+        raise ReproError(f"{run_dir}: the checkpoint at {state['timesteps']} steps does not match curve.csv "
+                         f"({len(kept)} rows, expected {state['rows']}) or names no world file; delete the run with "
+                         "`repro clean` and rerun it")
+    model = InstructionPPO.load(run_dir / CKPT_DIR / state["model"], env=vec, device="cpu")
+    world = World(**json.loads((run_dir / CKPT_DIR / state["world"]).read_text()))
+    model._last_obs = robot.restore(world)[None].astype(np.float32)
+    model._last_episode_starts = np.ones(1, dtype=bool)
+    note = (f"resumed from checkpoint at {state['timesteps']} steps, the robot as it was there "
+            f"({world.sim_steps * CONTROL_DT_S / 60.0:.2f} simulated minutes, {world.falls} falls)")
+    if len(rows) > len(kept):
+        note += f" (rolled back {len(rows) - len(kept)} curve rows written after it)"
+    return model, kept, note
