@@ -292,6 +292,9 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     if args.figures == ["all"]:
         specs = [spec for spec in specs if spec.kind == "curves"]
     for spec in specs:  # all checked before the first replay
+        if spec.kind == "online":
+            raise ReproError(f"{spec.path}: kind 'online': its policies learned on one robot that is never reset; "
+                             "film one with `repro render GAIT --policy RUN/policy.zip --seconds 3.3 [--mp4]`")
         replay.check_replayable(spec)
     for spec in specs:
         actions = "exploration noise, the policy's own std" if args.noise else "deterministic: the policy's mean"
@@ -319,7 +322,7 @@ def _cmd_probe(args: argparse.Namespace) -> int:
 
 def _cmd_render(args: argparse.Namespace) -> int:
     animation = "gif" if args.gif else "mp4" if args.mp4 else None
-    for path in _lazy("repro.analysis.render").render(args.gait, args.policy, args.out, animation):
+    for path in _lazy("repro.analysis.render").render(args.gait, args.policy, args.out, animation, args.seconds):
         print(f"wrote {path}")
     return 0
 
@@ -442,6 +445,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--policy", type=Path, metavar="PATH", help="a policy.zip (default: feedforward only)")
     p.add_argument("--out", type=Path, metavar="FILE", help="the filmstrip PNG (default: "
                    "paper_figures/render_GAIT.png); the animation goes beside it")
+    p.add_argument("--seconds", type=float, metavar="S", help="the filmstrip's span after the settle (default: one "
+                   "gait cycle); e.g. 3.3 for an online policy's episode (fig16)")
     kind = p.add_mutually_exclusive_group()
     kind.add_argument("--gif", action="store_true", help="an animated GIF")
     kind.add_argument("--mp4", action="store_true", help="an MP4 video")

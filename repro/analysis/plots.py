@@ -6,7 +6,9 @@ episode ended are dropped), smoothed by a trailing moving average, interpolated 
 of training steps, averaged over seeds with a stratified-bootstrap 95% CI as a shaded band.
 Adaptation (Fig. 12): the feasible period and amplitude factors of every learned gait, read from
 repro.analysis.adaptation's range.csv files. Snapshots (Figs. 10/11): repro.analysis.render filmstrips of the first
-complete seed of each gait. Runs that are missing, partial or corrupt are listed, never plotted.
+complete seed of each gait. Online (Fig. 16): per task, the reward per episode against simulated
+minutes and what the robot did (mean yaw rate, forward distance per minute) with the falls, seed
+means with bootstrap CIs (online_stats). Runs that are missing, partial or corrupt are listed, never plotted.
 """
 
 import csv
@@ -22,6 +24,7 @@ from repro.analysis import adaptation, stats
 from repro.files import CONFIG_FILE, CURVE_FILE, POLICY_FILE, read_curve, read_json
 from repro.harness.cache import run_commit, run_dir, run_state
 from repro.harness.spec import CURVE_BY, PLOT_PANELS, RunConfig, Spec, expand
+from repro.sim.robots import CONTROL_DT_S
 
 FIG_SIZE_IN = (9.0, 5.6)
 DPI = 100  # with FIG_SIZE_IN: 900 x 560 px PNGs
@@ -240,6 +243,111 @@ def load_ranges(spec: Spec, smoke: bool) -> FigureRanges:
     )
 
 
+@dataclass(frozen=True)
+class OnlineSeed:
+    """One complete online run, one value per episode (repro.rl.online's curve.csv)."""
+
+    seed: int
+    minutes: np.ndarray  # simulated minutes at the episode's end
+    reward: np.ndarray
+    yaw_rate: np.ndarray  # mean while learning, rad/s, left positive
+    forward_m_per_min: np.ndarray  # displacement while learning along the initial heading, per minute learned
+    falls: int  # over the whole run
+
+
+@dataclass(frozen=True)
+class OnlineTask:
+    """One task of an online figure: its runs' seeds."""
+
+    name: str
+    reward: str
+    seeds: tuple[OnlineSeed, ...]
+
+
+@dataclass(frozen=True)
+class FigureOnline:
+    figure: str
+    smoke: bool
+    window: int
+    minutes: float  # simulated minutes per run
+    tasks: tuple[OnlineTask, ...]
+    missing: tuple[str, ...]
+    commits: tuple[str, ...]
+
+    @property
+    def complete(self) -> bool:
+        return not self.missing
+
+
+# what an online figure measures per episode besides its reward: OnlineSeed field, label, unit, axis label
+ONLINE_OUTCOMES = (("yaw_rate", "mean yaw rate while learning", "rad/s", "yaw rate, left +"),
+                   ("forward_m_per_min", "forward distance along the initial heading", "m/min", "forward distance"))
+
+
+def _online_seed(config: RunConfig, folder: Path) -> OnlineSeed | str:
+    try:
+        rows = read_curve(folder / CURVE_FILE)
+        learn_min = config.online["learn_steps"] * CONTROL_DT_S / 60.0
+        return OnlineSeed(
+            seed=config.seed, minutes=np.array([r["sim_minutes"] for r in rows]),
+            reward=np.array([r["ep_rew_mean"] for r in rows]), yaw_rate=np.array([r["yaw_rate_mean"] for r in rows]),
+            forward_m_per_min=np.array([r["forward_m"] / learn_min for r in rows]),
+            falls=int(rows[-1]["falls"]) if rows else 0,
+        ) if rows else "no episode logged"
+    except (OSError, ValueError, KeyError) as exc:
+        return f"corrupt ({CURVE_FILE}: {exc})"
+
+
+def load_online(spec: Spec, smoke: bool) -> FigureOnline:
+    """Every run of an online spec, complete seeds grouped by task, the others listed as missing."""
+    configs = expand(spec, smoke=smoke)
+    tasks, missing, commits = [], [], set()
+    for task in spec.tasks:
+        seeds = []
+        for config in (c for c in configs if c.variant == task.name):
+            folder = run_dir(config)
+            state = run_state(folder)
+            seed = _online_seed(config, folder) if state.state == "done" else state.describe()
+            if isinstance(seed, str):
+                missing.append(f"{config.name} ({seed})")
+                continue
+            seeds.append(seed)
+            commits.add(run_commit(folder) or "no meta.json")
+        tasks.append(OnlineTask(task.name, task.reward, tuple(seeds)))
+    learn = configs[0].online
+    episode_s = (learn["learn_steps"] + learn["update_steps"] + learn["recover_steps"]) * CONTROL_DT_S
+    return FigureOnline(spec.figure, smoke, int(spec.plot.get("smoothing", 1)),
+                        configs[0].steps // learn["learn_steps"] * episode_s / 60.0, tuple(tasks), tuple(missing),
+                        tuple(sorted(commits)))
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """A per-episode measure over a task's seeds at the start and at the end of learning."""
+
+    start: float
+    start_ci: tuple[float, float] | None
+    end: float
+    end_ci: tuple[float, float] | None
+
+    def text(self, digits: int = 3) -> str:
+        def one(value: float, ci: tuple[float, float] | None) -> str:
+            return f"{value:.{digits}g}" + (f" [{ci[0]:.{digits}g}, {ci[1]:.{digits}g}]" if ci else "")
+        return f"{one(self.start, self.start_ci)} -> {one(self.end, self.end_ci)}"
+
+
+def online_outcome(task: OnlineTask, field: str) -> Outcome:
+    """Seed means of `field` over the first and over the last stats.FINAL_FRACTION of each run's
+    simulated time (the first and last 2 of 20 minutes), with 95% CIs over seeds (none for one seed)."""
+    starts, ends = [], []
+    for seed in task.seeds:
+        values, minutes = getattr(seed, field), seed.minutes
+        starts.append(float(values[minutes <= max(minutes[-1] * stats.FINAL_FRACTION, minutes[0])].mean()))
+        ends.append(stats.final_mean(minutes, values))
+    return Outcome(float(np.mean(starts)), stats.mean_ci(np.array(starts)), float(np.mean(ends)),
+                   stats.mean_ci(np.array(ends)))
+
+
 # --- drawing -------------------------------------------------------------------------------------
 
 def plot_figure(spec: Spec, smoke: bool = False) -> list[Path]:
@@ -248,6 +356,8 @@ def plot_figure(spec: Spec, smoke: bool = False) -> list[Path]:
         return _plot_curves(spec, smoke)
     if spec.kind == "adaptation":
         return _plot_adaptation(spec, smoke)
+    if spec.kind == "online":
+        return _plot_online(spec, smoke)
     return _plot_snapshots(spec, smoke)
 
 
@@ -363,6 +473,58 @@ def curves_figure(spec: Spec, runs: FigureRuns) -> Any:
     fig.text(0.01, 0.01, footer, fontsize=6.5, va="bottom", ha="left", color="red" if smoke else "0.3")
     inches = FIG_SIZE_IN[1] / height  # the title and the footer keep their size in inches
     fig.subplots_adjust(left=0.1, right=0.98, top=1.0 - 0.12 * inches, bottom=0.2 * inches, hspace=0.08)
+    return fig
+
+
+def _plot_online(spec: Spec, smoke: bool) -> list[Path]:
+    data = load_online(spec, smoke)
+    if not any(task.seeds for task in data.tasks) and _kept(spec.figure, smoke, data.missing):
+        return []
+    return _save(online_figure(spec, data), spec.figure, smoke, data.missing)
+
+
+def online_figure(spec: Spec, data: FigureOnline) -> Any:
+    """The matplotlib Figure of Fig. 16: one column per task; rows: reward per episode, then each
+    ONLINE_OUTCOMES measure, against simulated minutes (seed means, 95% CI bands; start -> end boxed)."""
+    smoke = data.smoke
+    plt = _pyplot()
+    rows = 1 + len(ONLINE_OUTCOMES)
+    fig, axes = plt.subplots(rows, len(data.tasks), figsize=(FIG_SIZE_IN[0], FIG_SIZE_IN[1] * 1.5), sharex=True,
+                             squeeze=False)
+    for column, task in enumerate(data.tasks):
+        measures = [("reward", "", "", f"reward per episode\n({task.reward})")] + list(ONLINE_OUTCOMES)
+        for row, (field, _, unit, axis_label) in enumerate(measures):
+            ax = axes[row, column]
+            ax.grid(alpha=0.3)
+            ax.set_ylabel(f"{axis_label}{f' ({unit})' if unit else ''}", fontsize=8)
+            if not task.seeds:
+                ax.text(0.5, 0.5, "no complete run yet", transform=ax.transAxes, ha="center", va="center")
+                continue
+            curves = [(s.minutes, stats.moving_average(getattr(s, field), data.window)) for s in task.seeds]
+            grid, matrix = stats.align(curves)
+            band = stats.curve_ci(matrix)
+            ax.plot(grid, matrix.mean(axis=0), color=f"C{column}", marker="o" if len(grid) == 1 else None)
+            if band is not None:
+                ax.fill_between(grid, band[0], band[1], color=f"C{column}", alpha=0.2, linewidth=0)
+            if field != "reward":
+                ax.axhline(0.0, color="k", linewidth=0.8)
+            outcome = online_outcome(task, field)
+            ax.text(0.02, 0.95, f"first -> last {stats.FINAL_FRACTION:.0%} of the time: {outcome.text()}",
+                    transform=ax.transAxes, va="top", fontsize=7, bbox={"facecolor": "white", "alpha": 0.8, "linewidth": 0})
+        falls = ", ".join(str(s.falls) for s in task.seeds) or "-"
+        n = len(task.seeds)
+        axes[0, column].set_title(f"task '{task.name}': {n} seed{'s' if n != 1 else ''}"
+                                  f"{', no CI' if n == 1 else ''}; falls per seed: {falls}", fontsize=9)
+        axes[-1, column].set_xlabel("simulated minutes")
+    fig.suptitle(_title(spec, smoke), fontsize=11, color="red" if smoke else "black")
+    seeds = _seed_counts([len(t.seeds) for t in data.tasks if t.seeds], "task", "left to right")
+    footer = _footer(smoke, seeds, f"{data.minutes:.1f} simulated minutes", data.commits, data.missing)
+    footer += (f"\ncurves: trailing mean of {data.window} episodes, mean over seeds; shaded: 95% CI of the seed mean "
+               f"(stratified bootstrap, {stats.BOOTSTRAP_RESAMPLES} resamples)\nboxed: seed means over the first and "
+               f"the last {stats.FINAL_FRACTION:.0%} of the simulated time [95% CI]; yaw rate and distance while the "
+               "policy acts, distance along the initial heading")
+    fig.text(0.01, 0.01, footer, fontsize=6.5, va="bottom", ha="left", color="red" if smoke else "0.3")
+    fig.subplots_adjust(left=0.09, right=0.98, top=0.9, bottom=0.13, hspace=0.1, wspace=0.25)
     return fig
 
 

@@ -6,7 +6,9 @@ paper_figures/ (REPRO_FIGURES) unless `out` says where, never to the current dir
 Without a policy the robot plays the feedforward alone (k_b = 0); with a policy.zip it plays the
 PPO policy's deterministic actions with the method and k_b of the run's config.json (INL, k_b 0.5
 if there is none). The filmstrip starts after the gait has settled (the
-same settle as the hung-robot checks) and spans one cycle; the animation covers the whole run.
+same settle as the hung-robot checks) and spans one cycle, or `seconds` (an online policy's turn or
+walk shows over an episode, 3.3 s); the animation covers the whole run. Captions give the time, the
+heading (yaw) and the distance from the start.
 """
 
 import shutil
@@ -30,6 +32,7 @@ FILMSTRIP_FRAMES = 8
 ANIMATION_EVERY = 4  # control steps per animation frame: 25 frames per second of simulated time
 ANIMATION_CYCLES = 2
 ANIMATIONS = ("gif", "mp4")
+MAX_SECONDS = 60.0  # a filmstrip's span; its 8 frames would be seconds apart past this
 
 
 def _ffmpeg() -> str:
@@ -70,8 +73,10 @@ def _animation(frames: list[np.ndarray], kind: str, out: Path, ffmpeg: str | Non
     return out
 
 
-def render(gait: str, policy: Path | None = None, out: Path | None = None, animation: str | None = None) -> list[Path]:
-    """Filmstrip PNG of one settled cycle (plus an animation of the run); returns the files written."""
+def render(gait: str, policy: Path | None = None, out: Path | None = None, animation: str | None = None,
+           seconds: float | None = None) -> list[Path]:
+    """Filmstrip PNG of one settled cycle or of `seconds` after the settle (plus an animation of the
+    run); returns the files written."""
     if animation is not None and animation not in ANIMATIONS:
         raise ReproError(f"animation = {animation!r}; allowed: {', '.join(ANIMATIONS)} (or none)")
     ffmpeg = _ffmpeg() if animation == "mp4" else None  # fail before simulating, not after
@@ -82,30 +87,35 @@ def render(gait: str, policy: Path | None = None, out: Path | None = None, anima
         out = out.with_suffix(".png")
     out.parent.mkdir(parents=True, exist_ok=True)
     settle = int(round(settle_s(gait_spec) / CONTROL_DT_S))
+    if seconds is not None and not 0.0 < seconds <= MAX_SECONDS:
+        raise ReproError(f"seconds = {seconds:g}; allowed: more than 0, at most {MAX_SECONDS:g}")
     cycle = int(round(gait_spec.period_s / CONTROL_DT_S))
-    snap_steps = {settle + round(k * cycle / FILMSTRIP_FRAMES) for k in range(FILMSTRIP_FRAMES)}
-    n_steps = settle + (ANIMATION_CYCLES * cycle if animation else cycle)
+    span = cycle if seconds is None else max(1, int(round(seconds / CONTROL_DT_S)))
+    snap_steps = {settle + round(k * span / FILMSTRIP_FRAMES) for k in range(FILMSTRIP_FRAMES)}
+    n_steps = settle + (max(ANIMATION_CYCLES * cycle, span) if animation else span)
 
     env = InstructionEnv(gait, method=settings["method"], k_b=settings["k_b"], reward=settings["reward"],
-                         action_origin=settings.get("action_origin", "range_middle"),
-                         max_steps=n_steps + 1)
+                         action_origin=settings["action_origin"], observation=settings["observation"],
+                         k_b_joints=settings["k_b_joints"], max_steps=n_steps + 1)
     try:
         model = None if policy is None else load_policy(policy, env, settings["method"])
         camera = Camera(env.sim)
-        obs, _ = env.reset(seed=0)
+        obs, info = env.reset(seed=0)
+        start_xy = info["base_pos"][:2].copy()
         zero = np.zeros(env.action_space.shape)
         strip, captions, movie, fell_at = [], [], [], None
         for step in range(n_steps + 1):
             if step in snap_steps:
                 strip.append(camera.frame())
                 fallen = "" if fell_at is None else f", fell at {fell_at * CONTROL_DT_S:.2f} s"
-                captions.append(f"{gait} t = {step * CONTROL_DT_S:.2f} s{fallen}")
+                distance = float(np.linalg.norm(info["base_pos"][:2] - start_xy))
+                captions.append(f"t {step * CONTROL_DT_S:.2f} s yaw {info['rpy_deg'][2]:+.0f} deg {distance:.2f} m{fallen}")
             if animation and step % ANIMATION_EVERY == 0:
                 movie.append(strip[-1] if step in snap_steps else camera.frame())
             if step == n_steps:
                 break
             action = zero if model is None else model.predict(obs, deterministic=True)[0]
-            obs, _, terminated, _, _ = env.step(action)
+            obs, _, terminated, _, info = env.step(action)
             if terminated and fell_at is None:
                 fell_at = step + 1  # keep simulating: the picture shows what happens after a fall too
     finally:

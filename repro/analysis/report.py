@@ -17,12 +17,15 @@ import numpy as np
 from repro import paths
 from repro.analysis import adaptation, stats
 from repro.analysis.plots import (
+    ONLINE_OUTCOMES,
     FigureRanges,
     FigureRuns,
     Range,
     SeedCurve,
     load_curves,
+    load_online,
     load_ranges,
+    online_outcome,
 )
 from repro.errors import ReproError
 from repro.files import atomic_write_text
@@ -618,9 +621,11 @@ def figure_summary(spec: Spec, smoke: bool = False) -> str:
     95% CIs over seeds): for studies, which no claim judges, and for those where staying up is the
     signal and the reward barely moves (narrow_biped). `repro report FIG` prints it and leaves
     REPORT.md alone."""
+    if spec.kind == "online":
+        return online_summary(spec, smoke)
     if spec.kind != "curves":
         raise ReproError(f"{spec.path}: kind '{spec.kind}'; `repro report FIG` summarises specs of kind 'curves' "
-                         "(the ones that train); `repro report` alone judges the derived figures' claims")
+                         "and 'online' (the ones that train); `repro report` alone judges the derived figures' claims")
     runs = load_curves(spec, smoke)
     lacking = [g.label for g in runs.groups if not g.seeds]
     if len(lacking) == len(runs.groups):
@@ -645,6 +650,29 @@ def figure_summary(spec: Spec, smoke: bool = False) -> str:
         lines.append("")
     lines += [f"no complete run yet, left out: {label}" for label in lacking]
     lines += [f"not done, left out: {name}" for name in runs.missing]
+    return "\n".join(lines).rstrip()
+
+
+def online_summary(spec: Spec, smoke: bool = False) -> str:
+    """An online spec's numbers (Fig. 16): per task, the seed means over the first and the last
+    stats.FINAL_FRACTION of the simulated time of the reward per episode, the mean yaw rate and the
+    forward distance per minute (95% CIs over seeds), and the falls of each seed."""
+    data = load_online(spec, smoke)
+    first_last = f"first -> last {stats.FINAL_FRACTION:.0%} of the time"
+    lines = [f"### {spec.figure}{' (SHORTENED smoke runs)' if smoke else ''}"
+             f"{'' if data.complete else f' - incomplete ({len(data.missing)} runs not done): provisional'}", "",
+             f"{data.minutes:.1f} simulated minutes per run; each cell: {first_last}, seed mean [95% CI].", "",
+             "| task | seeds | falls per seed | reward per episode | " + " | ".join(
+                 f"{label} ({unit})" for _, label, unit, _ in ONLINE_OUTCOMES) + " |",
+             "|---|---|---|---|" + "---|" * len(ONLINE_OUTCOMES)]
+    for task in data.tasks:
+        if not task.seeds:
+            lines.append(f"| {task.name} | 0 | - | - |" + " - |" * len(ONLINE_OUTCOMES))
+            continue
+        cells = [online_outcome(task, field).text() for field in ("reward", *(f for f, *_ in ONLINE_OUTCOMES))]
+        falls = ", ".join(str(s.falls) for s in task.seeds)
+        lines.append(f"| {task.name} | {len(task.seeds)} | {falls} | " + " | ".join(cells) + " |")
+    lines += ["", *(f"not done, left out: {name}" for name in data.missing)]
     return "\n".join(lines).rstrip()
 
 
