@@ -80,24 +80,24 @@ def _same_value(value: Any, baseline: Any) -> bool:
         and not isinstance(value, bool) and not isinstance(baseline, bool))
 
 
-def _table(path: Path) -> dict[str, Any]:
-    """A data file as parsed, without its prose (comments are gone with parsing; these keys are text)."""
-    return {k: v for k, v in read_toml(path).items() if k not in PROSE_KEYS}
+def _without_prose(table: dict[str, Any]) -> dict[str, Any]:
+    """A parsed data file without its prose (comments are gone with parsing; these keys are text)."""
+    return {k: v for k, v in table.items() if k not in PROSE_KEYS}
 
 
-def data_content(config: RunConfig) -> dict[str, Any]:
+def data_content(config: RunConfig, parse: Callable[[Path], dict[str, Any]] = read_toml) -> dict[str, Any]:
     """The parsed data this run reads: its robot table, its URDF's bytes (PyBullet parses those),
     its gait and its reward mix. A comment, a reordering or another robot's, gait's or mix's edit
-    leaves it as it is."""
+    leaves it as it is. `parse` reads a data file by its path in the package: the file as it is now,
+    or (repro rekey) as an older commit had it."""
     from repro.sim.robots import load_robot
 
     robot = load_robot(config.robot)
-    mixes = read_toml(paths.DATA_DIR / "rewards.toml")
     return {
-        "robot": _table(paths.ROBOTS_DIR / f"{config.robot}.toml"),
+        "robot": _without_prose(parse(paths.ROBOTS_DIR / f"{config.robot}.toml")),
         "urdf": hashlib.sha256(robot.urdf_path.read_bytes()).hexdigest(),
-        "gait": _table(paths.GAITS_DIR / f"{config.gait}.toml"),
-        "reward": mixes.get(config.reward),
+        "gait": _without_prose(parse(paths.GAITS_DIR / f"{config.gait}.toml")),
+        "reward": parse(paths.DATA_DIR / "rewards.toml").get(config.reward),
     }
 
 
@@ -136,7 +136,8 @@ def config_record(config: RunConfig) -> dict[str, Any]:
 def stale_reason(folder: Path, config: RunConfig) -> str | None:
     """Why the run in `folder` is not this checkout's run of `config` (None if it is): the first of
     behaviour version, library versions, data and settings that differs from what it recorded."""
-    if folder.name.endswith(run_key(config)[:12]):
+    ingredients = key_ingredients(config)
+    if folder.name.endswith(_key_of(ingredients)[:12]):
         return None
     try:
         recorded = read_json(folder / CONFIG_FILE)
@@ -144,14 +145,14 @@ def stale_reason(folder: Path, config: RunConfig) -> str | None:
         recorded = {}
     if "behaviour" not in recorded:
         return "keyed by source code, before behaviour versions"
-    if recorded["behaviour"] != BEHAVIOUR:
-        return f"behaviour version {recorded['behaviour']}, the code is at {BEHAVIOUR}"
-    versions = library_versions()
+    if recorded["behaviour"] != ingredients["behaviour"]:
+        return f"behaviour version {recorded['behaviour']}, the code is at {ingredients['behaviour']}"
+    versions = ingredients["versions"]
     changed = [f"{name} {recorded.get('versions', {}).get(name)} (now {versions[name]})"
                for name in versions if recorded.get("versions", {}).get(name) != versions[name]]
     if changed:
         return "other library versions: " + ", ".join(changed)
-    data = data_content(config)
+    data = ingredients["data"]
     changed = [part for part in data if recorded.get("data", {}).get(part) != data[part]]
     if changed:
         return f"its {', '.join(changed)} data changed"

@@ -19,7 +19,6 @@ from repro.behaviour import BEHAVIOUR
 from repro.files import CONFIG_FILE, atomic_write_json, read_json
 from repro.harness.cache import (
     LABELS,
-    PROSE_KEYS,
     canonical_json,
     config_record,
     data_content,
@@ -91,18 +90,12 @@ def legacy_key_holds(folder: Path, record: dict[str, Any]) -> bool:
         return True  # the data files are byte for byte those of the old key
     if _legacy_data_digest(config, _legacy_file) != record["data"]:
         return False
-    return _data_then(config) == data_content(config)
+    return data_content(config, parse=_legacy_table) == data_content(config)  # the URDF's digest is checked above
 
 
-def _data_then(config: RunConfig) -> dict[str, Any]:
-    """data_content of `config` as LEGACY_COMMIT's files give it (the URDF's digest is checked above)."""
-    def table(relative: str) -> dict[str, Any]:
-        return tomllib.loads(_legacy_file(relative).decode())
-
-    robot, gait = table(f"repro/data/robots/{config.robot}.toml"), table(f"repro/data/gaits/{config.gait}.toml")
-    return {"robot": {k: v for k, v in robot.items() if k not in PROSE_KEYS}, "urdf": data_content(config)["urdf"],
-            "gait": {k: v for k, v in gait.items() if k not in PROSE_KEYS},
-            "reward": table("repro/data/rewards.toml").get(config.reward)}
+def _legacy_table(path: Path) -> dict[str, Any]:
+    """A data file of the package as LEGACY_COMMIT had it, parsed (it exists there: its digest matched)."""
+    return tomllib.loads(_legacy_file(path.relative_to(paths.ROOT).as_posix()).decode())
 
 
 def rekey(dry_run: bool = False) -> list[tuple[Path, Path]]:
