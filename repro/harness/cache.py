@@ -12,7 +12,6 @@ import hashlib
 import json
 import os
 import shutil
-import time
 import zipfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -22,6 +21,8 @@ from functools import cache
 from importlib import metadata
 from pathlib import Path
 from typing import Any
+
+from filelock import FileLock, Timeout
 
 from repro import paths
 from repro.behaviour import BASELINES, BEHAVIOUR
@@ -430,33 +431,39 @@ class RunBusy(ReproError):
 
 @contextmanager
 def run_lock(folder: Path) -> Iterator[None]:
-    """Hold the run's flock for the block; raises RunBusy if a live process holds it.
+    """Hold the run's lock (filelock's flock) for the block; raises RunBusy, with the holder's pid,
+    if a live process holds it.
 
     flock belongs to the open file, so the kernel drops it when its process dies (even by kill -9):
-    a stale lock is simply taken over. The pid inside is information only; it is rewritten in
-    place, since replacing the file would give a second process a different file to lock.
+    a stale lock is simply taken over. filelock does not say who holds a lock, so the holder writes
+    its pid into the lock file once it has the lock (information only). The file is never replaced
+    nor truncated by a waiter (filelock opens it as it is and keeps it on release), so the pid stays
+    the holder's and every process locks the same file.
     """
     folder.mkdir(parents=True, exist_ok=True)
-    fd = os.open(folder / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+    lock = FileLock(folder / LOCK_FILE, timeout=LOCK_PATIENCE_S, mode=0o644, preserve_lock_file=True,
+                    on_acquired=_write_pid)
     try:
-        deadline = time.monotonic() + LOCK_PATIENCE_S
-        while True:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                break
-            except BlockingIOError:
-                if time.monotonic() > deadline:
-                    raise RunBusy(folder, _read_pid(fd)) from None
-                time.sleep(0.05)
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        lock.acquire()
+    except Timeout:
+        raise RunBusy(folder, _pid_in(folder / LOCK_FILE)) from None
+    try:
         yield
     finally:
-        os.close(fd)
+        lock.release()
+
+
+def _write_pid(fd: int) -> None:
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
 
 
 def lock_holder(folder: Path) -> int | None:
-    """The pid running this run right now (0 if not yet readable), or None if nobody holds its lock."""
+    """The pid running this run right now (0 if not yet readable), or None if nobody holds its lock.
+
+    A shared flock probes the lock that run_lock takes exclusively: filelock has no probe that leaves
+    a lock alone (acquiring it would make a run starting at that moment see a holder), nor a holder's pid.
+    """
     path = folder / LOCK_FILE
     if not path.exists():
         return None
@@ -465,14 +472,17 @@ def lock_holder(folder: Path) -> int | None:
         try:
             fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
         except BlockingIOError:
-            return _read_pid(fd) or 0
+            return _pid_in(path) or 0
         return None
     finally:
         os.close(fd)
 
 
-def _read_pid(fd: int) -> int | None:
-    text = os.pread(fd, 32, 0).decode(errors="replace").strip()
+def _pid_in(path: Path) -> int | None:
+    try:
+        text = path.read_text(errors="replace").strip()
+    except OSError:
+        return None
     return int(text) if text.isdigit() else None
 
 
