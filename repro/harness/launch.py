@@ -15,7 +15,7 @@ from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol, TextIO
+from typing import TYPE_CHECKING, Any, Protocol, Self, TextIO
 
 from repro.errors import ReproError
 from repro.files import LOCK_FILE, PROGRESS_FILE, read_json
@@ -33,6 +33,9 @@ from repro.harness.cache import (
 )
 from repro.harness.spec import RunConfig
 from repro.harness.worker import RunRequest, init_worker, meta_base, train_request
+
+if TYPE_CHECKING:
+    from rich.progress import Progress, TaskID
 
 REFRESH_S = 1.0
 
@@ -99,61 +102,61 @@ def launch(
     if jobs < 1:
         raise ReproError(f"--jobs = {jobs}; allowed: a whole number >= 1")
     runs = _unique_runs(configs)
-    display = _Display(out, runs)
-    queue: list[_Run] = []
-    twins: dict[str, list[_Run]] = {}  # key of a queued run -> runs of other figures waiting to copy it
-    for run in runs:
-        state = run_state(run.folder)
-        run.done_steps, run.resumes_at = state.steps, state.resumes_at
-        holder = lock_holder(run.folder)
-        if holder is not None:
-            display.finish(run, "busy", f"running elsewhere (pid {holder})")
-        elif state.state in FINISHED and not force:
-            display.finish(run, "cache hit", f"{state.describe()}, {state.steps:,} steps in {run.folder}"
-                           if state.state == "diverged" else f"{state.steps:,} steps in {run.folder}")
-        elif state.state == "corrupt" and not force and holds_result(run.folder):  # others: roll_back first
-            display.finish(run, "failed", f"{state.describe()}; rerun with --force to retrain it")
-        elif state.state == "missing" and not force and _take_twin(run, display):
-            pass  # copied from the figure that holds it
-        elif state.state == "missing" and not force and run.key in twins:
-            twins[run.key].append(run)  # trained once, under another figure, then copied
-        else:
-            twins.setdefault(run.key, [])
-            queue.append(run)
-    pool = BACKENDS[backend](**(backend_options or {}))
-    base = meta_base()
-    active: dict[Future, _Run] = {}
-    try:
-        while queue or active:
-            while queue and len(active) < jobs:
-                run = queue.pop(0)
-                run.started = time.monotonic()
-                run.status = "running"
-                future = pool.submit(RunRequest(run.config.to_dict(), str(run.folder), base, force))
-                active[future] = run
-                resume = f" (resuming at {run.resumes_at:,} steps)" if run.resumes_at and not force else ""
-                display.event(run, "start", f"{run.config.steps:,} steps{resume}")
-            finished, _ = wait(active, timeout=REFRESH_S, return_when=FIRST_COMPLETED)
-            for future in finished:
-                run = active.pop(future)
-                _collect(future, run, pool, display)
-                queue += [twin for twin in twins.pop(run.key, []) if not _take_twin(twin, display)]
-            display.refresh(list(active.values()))
-    except KeyboardInterrupt:
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # wait for the runs' last writes undisturbed
+    with _Display(out, runs) as display:
+        queue: list[_Run] = []
+        twins: dict[str, list[_Run]] = {}  # key of a queued run -> runs of other figures waiting to copy it
+        for run in runs:
+            state = run_state(run.folder)
+            run.done_steps, run.resumes_at = state.steps, state.resumes_at
+            holder = lock_holder(run.folder)
+            if holder is not None:
+                display.finish(run, "busy", f"running elsewhere (pid {holder})")
+            elif state.state in FINISHED and not force:
+                display.finish(run, "cache hit", f"{state.describe()}, {state.steps:,} steps in {run.folder}"
+                               if state.state == "diverged" else f"{state.steps:,} steps in {run.folder}")
+            elif state.state == "corrupt" and not force and holds_result(run.folder):  # others: roll_back first
+                display.finish(run, "failed", f"{state.describe()}; rerun with --force to retrain it")
+            elif state.state == "missing" and not force and _take_twin(run, display):
+                pass  # copied from the figure that holds it
+            elif state.state == "missing" and not force and run.key in twins:
+                twins[run.key].append(run)  # trained once, under another figure, then copied
+            else:
+                twins.setdefault(run.key, [])
+                queue.append(run)
+        pool = BACKENDS[backend](**(backend_options or {}))
+        base = meta_base()
+        active: dict[Future, _Run] = {}
         try:
-            display.note(f"Ctrl-C: stopping {len(active)} running run(s) at their last checkpoint ...")
-            for child in multiprocessing.active_children():  # a Ctrl-C sent to this process alone
-                os.kill(child.pid, signal.SIGINT)
-            for future in list(active):
-                _collect(future, active.pop(future), pool, display)
-            for run in queue + [twin for waiting in twins.values() for twin in waiting]:
-                display.finish(run, "interrupted", "not started")
-        finally:
-            pool.shutdown()
-            signal.signal(signal.SIGINT, previous)
-    pool.shutdown()
-    return display.summary(resume_hint)
+            while queue or active:
+                while queue and len(active) < jobs:
+                    run = queue.pop(0)
+                    run.started = time.monotonic()
+                    run.status = "running"
+                    future = pool.submit(RunRequest(run.config.to_dict(), str(run.folder), base, force))
+                    active[future] = run
+                    resume = f" (resuming at {run.resumes_at:,} steps)" if run.resumes_at and not force else ""
+                    display.event(run, "start", f"{run.config.steps:,} steps{resume}")
+                finished, _ = wait(active, timeout=REFRESH_S, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    run = active.pop(future)
+                    _collect(future, run, pool, display)
+                    queue += [twin for twin in twins.pop(run.key, []) if not _take_twin(twin, display)]
+                display.refresh(list(active.values()))
+        except KeyboardInterrupt:
+            previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # wait for the runs' last writes undisturbed
+            try:
+                display.note(f"Ctrl-C: stopping {len(active)} running run(s) at their last checkpoint ...")
+                for child in multiprocessing.active_children():  # a Ctrl-C sent to this process alone
+                    os.kill(child.pid, signal.SIGINT)
+                for future in list(active):
+                    _collect(future, active.pop(future), pool, display)
+                for run in queue + [twin for waiting in twins.values() for twin in waiting]:
+                    display.finish(run, "interrupted", "not started")
+            finally:
+                pool.shutdown()
+                signal.signal(signal.SIGINT, previous)
+        pool.shutdown()
+        return display.summary(resume_hint)
 
 
 def _take_twin(run: _Run, display: "_Display") -> bool:
@@ -197,28 +200,58 @@ def _collect(future: Future, run: _Run, pool: Backend, display: "_Display") -> N
     display.finish(run, status, outcome["message"])
 
 
+def _progress_bars(out: TextIO) -> "Progress":
+    """rich's bars on the terminal `out`: a name, a bar and a text of their own on each line, drawn when
+    refreshed. rich is imported only here: a command that shows no bars starts without it."""
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn
+
+    return Progress(TextColumn("{task.description}", markup=False), BarColumn(),
+                    TextColumn("{task.fields[text]}", markup=False),
+                    console=Console(file=out), auto_refresh=False, transient=True)
+
+
 class _Display:
-    """Live lines per running run on a terminal; one line per event otherwise (logs, CI)."""
+    """On a terminal, rich progress bars, refreshed every second: each figure's runs done and time
+    left, and under them each running run's steps, steps/s and time left; otherwise (logs, CI) one
+    plain line per run start and finish. Events print above the bars either way."""
 
     def __init__(self, out: TextIO, runs: list[_Run]) -> None:
         self.out = out
         self.runs = runs
-        self.live = out.isatty()
-        self.drawn = 0
         self.t0 = time.monotonic()
         self.counts: dict[str, int] = {}
+        self.bars = _progress_bars(out) if out.isatty() else None
+        self.bar_of: dict[Path, TaskID] = {}  # a started run's bar, by its folder
+        if self.bars is not None:
+            figures = dict.fromkeys(r.config.figure for r in runs)
+            self.figure_bar = {figure: self.bars.add_task(figure, total=sum(r.config.figure == figure for r in runs),
+                                                          text="") for figure in figures}
 
-    def _erase(self) -> None:
-        if self.drawn:
-            self.out.write(f"\x1b[{self.drawn}F\x1b[J")
-            self.drawn = 0
+    def __enter__(self) -> Self:
+        if self.bars is not None:
+            self.bars.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop()
+
+    def _stop(self) -> None:
+        """Take the bars off the terminal (before the tally, or on the way out of a failure)."""
+        if self.bars is not None:
+            self.bars.stop()
 
     def note(self, text: str) -> None:
-        self._erase()
-        print(text, file=self.out, flush=True)
+        if self.bars is None:
+            print(text, file=self.out, flush=True)
+        else:
+            self.bars.console.out(text, highlight=False)
 
     def event(self, run: _Run, what: str, detail: str) -> None:
         self.note(f"{what:<11} {run.config.figure}/{run.config.name}: {detail}")
+        if self.bars is not None and what == "start":
+            self.bar_of[run.folder] = self.bars.add_task(f"  {run.config.name}", total=run.config.steps,
+                                                         completed=run.resumes_at, text="starting")
 
     def finish(self, run: _Run, status: str, message: str) -> None:
         run.status, run.message = status, message
@@ -226,34 +259,33 @@ class _Display:
         label = {"trained": "done", "failed": "FAILED"}.get(status, status)
         if status == "trained":
             message += f" in {duration_text(time.monotonic() - run.started)}"
+        if self.bars is not None and run.folder in self.bar_of:
+            self.bars.remove_task(self.bar_of.pop(run.folder))
         self.event(run, label, message)
 
     def refresh(self, active: list[_Run]) -> None:
-        if not self.live:
+        if self.bars is None:
             return
-        lines, rate = [], 0.0
+        rate = 0.0
         for run in active:
             progress = live_progress(run.folder, run.config.steps)
             if progress is None:
-                lines.append(f"  {run.config.name:<40} starting")
-                continue
+                continue  # its bar says "starting"
             run.done_steps, speed, eta = progress
             rate += speed
-            lines.append(f"  {run.config.name:<40} {run.done_steps:>10,}/{run.config.steps:,}  {speed:>6.0f} steps/s  ETA {eta}")
-        for figure in dict.fromkeys(r.config.figure for r in self.runs):
+            self.bars.update(self.bar_of[run.folder], completed=run.done_steps,
+                             text=f"{run.done_steps:,}/{run.config.steps:,}  {speed:.0f} steps/s  ETA {eta}")
+        for figure, bar in self.figure_bar.items():
             mine = [r for r in self.runs if r.config.figure == figure]
             done = sum(r.status in ("trained", "cache hit") for r in mine)
             left = sum(r.config.steps - r.done_steps for r in mine if r.status in ("pending", "running"))
             eta = "0s" if left <= 0 else duration_text(left / rate) if rate > 0 else "?"
-            lines.append(f"{figure}: {done}/{len(mine)} runs done, ETA {eta}")
-        self._erase()
-        self.out.write("".join(line + "\n" for line in lines))
-        self.out.flush()
-        self.drawn = len(lines)
+            self.bars.update(bar, completed=done, text=f"{done}/{len(mine)} runs done, ETA {eta}")
+        self.bars.refresh()
 
     def summary(self, resume_hint: str) -> int:
         """The tally; exit code 1 if any run failed, 130 if any was interrupted (with how to resume)."""
-        self._erase()
+        self._stop()
         parts = ", ".join(f"{n} {status}" for status, n in sorted(self.counts.items()))
         print(f"{len(self.runs)} runs: {parts} ({duration_text(time.monotonic() - self.t0)})", file=self.out, flush=True)
         if self.counts.get("interrupted"):
