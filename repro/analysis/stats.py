@@ -4,11 +4,17 @@ Seeds are few (3 in the specs), so every interval is a percentile bootstrap over
 RNG seed: the same caches always give the same report. Comparisons between curves resample each
 curve's seeds independently (a stratified bootstrap, as rliable recommends), never pairing seed 0
 of one method with seed 0 of another, since their seeds share nothing but a number.
+
+The bootstrap is scipy.stats.bootstrap (method "percentile"). It draws the same resamples from the
+same seed as the hand-written bootstrap it replaced (each group in turn, resamples x seeds indices);
+its quantile arithmetic differs in the last bits, so interval ends moved by at most ~3e-13 of their
+size, far below any digit a report or figure shows.
 """
 
 from collections.abc import Callable, Sequence
 
 import numpy as np
+from scipy.stats import bootstrap
 
 BOOTSTRAP_RESAMPLES = 2000
 BOOTSTRAP_SEED = 0
@@ -57,7 +63,8 @@ def stratified_bootstrap(
     level: float = CI_LEVEL,
     seed: int = BOOTSTRAP_SEED,
 ) -> np.ndarray | None:
-    """Percentile CI of `statistic` with each group's seeds (axis 0) resampled on their own.
+    """Percentile CI of `statistic` with each group's seeds (axis 0) resampled on their own
+    (scipy.stats.bootstrap, which resamples each of several samples independently).
 
     `statistic(*samples)` gets one array per group of shape (resamples, seeds, ...) and returns
     shape (resamples, ...). None when a group has a single seed: one seed says nothing about spread.
@@ -66,11 +73,15 @@ def stratified_bootstrap(
     arrays = [np.asarray(g, dtype=float) for g in groups]
     if any(len(a) < 2 for a in arrays):
         return None
-    rng = np.random.default_rng(seed)
-    samples = [a[rng.integers(0, len(a), size=(resamples, len(a)))] for a in arrays]
-    values = statistic(*samples)
-    alpha = (1 - level) / 2
-    return np.quantile(values, [alpha, 1 - alpha], axis=0)
+
+    def on_scipy_axes(*samples: np.ndarray, axis: int) -> np.ndarray:
+        """scipy hands each sample as (..., resamples, seeds) and wants (..., resamples) back."""
+        assert axis == -1
+        return np.moveaxis(statistic(*(np.moveaxis(s, (-2, -1), (0, 1)) for s in samples)), 0, -1)
+
+    result = bootstrap(arrays, on_scipy_axes, n_resamples=resamples, confidence_level=level, method="percentile",
+                       rng=np.random.default_rng(seed), vectorized=True, axis=0)
+    return np.array(result.confidence_interval)
 
 
 def mean_ci(values: np.ndarray) -> Interval | None:
