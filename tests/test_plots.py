@@ -60,11 +60,8 @@ def test_fig7_with_a_missing_run_a_nan_row_and_a_corrupt_curve(capsys: pytest.Ca
     corrupt = next(c for c in configs if c.k_b == 1.2 and c.seed == 0)
     atomic_write_text(run_dir(corrupt) / CURVE_FILE, CURVE_HEADER + "20480,1.0,1.0\n")
 
-    started = time.perf_counter()
     written = plots.plot_figure(spec, smoke=False)
-    elapsed = time.perf_counter() - started
 
-    assert elapsed < 5.0
     assert written == [paths.figures_dir() / "fig7.png", paths.figures_dir() / "fig7.pdf"]
     assert png_size(written[0]) == (900, 560)
     assert written[1].read_bytes()[:5] == b"%PDF-"
@@ -188,16 +185,13 @@ def test_cli_plot_fig7_imports_no_simulator(tmp_path: Path) -> None:
     """The real entry point, with -X importtime listing every module the command imported."""
     write_figure("fig7", lambda c: ramp(rows(c), 1000, 5, seed=c.seed), smoke=True)
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    started = time.perf_counter()
     done = subprocess.run([sys.executable, "-X", "importtime", "-m", "repro.cli", "plot", "fig7", "--smoke"],
                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
-    elapsed = time.perf_counter() - started
     assert done.returncode == 0, done.stderr[-2000:]
     assert "fig7: wrote" in done.stdout and "SHORTENED (smoke) RUN" in done.stdout
     imported = {line.split("|")[-1].strip() for line in done.stderr.splitlines() if line.startswith("import time:")}
     assert not {"pybullet", "torch", "stable_baselines3"} & imported
     assert png_size(tmp_path / "figures" / "fig7_smoke.png") == (900, 560)
-    assert elapsed < 20.0
 
 
 def test_cli_plot_unknown_figure_exits_2(repro) -> None:

@@ -356,7 +356,12 @@ def _loads_or_repro_error(path: Path) -> None:
         assert str(exc).strip() and "Traceback" not in str(exc)
         return
     for smoke in (False, True):
-        for run in expand(spec, smoke=smoke):
+        try:
+            runs = expand(spec, smoke=smoke)
+        except ReproError as exc:  # e.g. full-length steps below one PPO update: checked when full runs expand
+            assert str(exc).strip() and "Traceback" not in str(exc)
+            continue
+        for run in runs:
             assert K_B_RANGE[0] <= run.k_b <= K_B_RANGE[1] and run.method in METHODS
             assert run.steps >= run.ppo["buffer_size"] >= run.ppo["batch_size"] >= 2
             assert all(math.isfinite(v) for v in run.ppo.values() if isinstance(v, float))
