@@ -199,6 +199,21 @@ def test_a_fall_is_counted_and_the_robot_set_upright_where_it_was() -> None:
     online.close()
 
 
+def test_a_fall_on_an_episodes_last_step_keeps_the_steps_info_and_trains_on(tmp_path: Path) -> None:
+    """The step that falls also ends the episode: its info still has what training reads there."""
+    online = OnlineEnv(_env(), SCHEDULE)
+    online.reset()
+    for _ in range(SCHEDULE.learn_steps - 1):
+        online.step(np.zeros(12))
+    sim = online.env.sim
+    p.resetBasePositionAndOrientation(sim.robot_id, [0.0, 0.0, 0.3], p.getQuaternionFromEuler((0.6, 0.0, 0.0)),
+                                      physicsClientId=sim.client)
+    _, _, terminated, truncated, info = online.step(np.zeros(12))
+    assert (terminated, truncated) == (False, True) and online.falls == 1
+    assert info["failure"] is None and "a_fb" in info and np.abs(info["rpy_deg"][:2]).max() < 1e-6
+    online.close()
+
+
 def test_a_restored_world_is_the_saved_robot() -> None:
     """What a resumed run starts from: the saved pose, velocities, gait phase and falls."""
     first = OnlineEnv(_env(), SCHEDULE)

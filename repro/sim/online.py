@@ -117,7 +117,8 @@ class OnlineEnv(gym.Env):
         episode.yaw_rate_sum += float(info["omega_world"][2])
         if fallen:
             episode.falls_learning += 1
-            obs, info = self._set_upright(info)
+            obs, upright = self._set_upright(info)
+            info = {**info, **upright}  # the step's own keys (failure, terms, a) stay: training reads them at an episode's end
         episode.end_xy = info["base_pos"][:2].copy()
         return obs, reward, False, episode.steps >= self.schedule.learn_steps, info
 
