@@ -2,6 +2,7 @@
 
 import csv
 import math
+import shutil
 from collections.abc import Callable
 from pathlib import Path
 
@@ -280,3 +281,13 @@ def test_each_profile_with_runs_gets_its_own_verdicts(tmp_path: Path, monkeypatc
     rows = [row for row in csv.DictReader((paths.figures_dir() / "REPORT.csv").open()) if row["claim"] == "1"]
     assert {(row["profile"], row["verdict"]) for row in rows} == {("literal", report.REPRODUCED),
                                                                    ("trial", report.NOT_REPRODUCED)}
+
+
+def test_the_report_gives_the_online_figures_numbers_from_their_runs() -> None:
+    """Fig. 16's committed runs (copied into the test's own results) appear in REPORT.md, per task."""
+    shutil.copytree(paths.ROOT / "results" / "fig16", paths.results_dir() / "fig16")
+    report.write_report()
+    text = (paths.figures_dir() / "REPORT.md").read_text()
+    section = text[text.index("## Online learning without resets (paper Sec. VI.B)"):]
+    assert "### fig16\n" in section and "| turn | 3 | " in section and "| forward | 3 | " in section
+    assert "## Online" not in (paths.figures_dir() / "REPORT.csv").read_text()

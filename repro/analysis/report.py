@@ -30,7 +30,7 @@ from repro.analysis.plots import (
 from repro.errors import ReproError
 from repro.files import atomic_write_text
 from repro.harness.cache import run_folders
-from repro.harness.spec import LITERAL, Spec, load_profiles, load_spec
+from repro.harness.spec import LITERAL, Spec, figure_names, load_profiles, load_spec
 
 THRESHOLD_FRACTION = 0.8  # threshold = lowest start + 80% of the way to the best final reward
 SAME_TOL = 0.10  # "almost the same": final rewards within 10% of the figure's reward span
@@ -507,7 +507,8 @@ def _figure_table(s: FigureStats) -> list[str]:
     return lines + [""]
 
 
-def _markdown(by_profile: dict[str, list[tuple[Claim, Result]]], figures: list[FigureStats]) -> str:
+def _markdown(by_profile: dict[str, list[tuple[Claim, Result]]], figures: list[FigureStats],
+              online: list[str] = ()) -> str:
     results = by_profile[LITERAL]
     others = [p for p in by_profile if p != LITERAL]
     commits = sorted({c for rs in by_profile.values() for _, r in rs for c in r.commits})
@@ -586,6 +587,11 @@ def _markdown(by_profile: dict[str, list[tuple[Claim, Result]]], figures: list[F
         out += ["## Numbers per figure", ""]
         for s in figures:
             out += _figure_table(s)
+    if online:
+        out += ["## Online learning without resets (paper Sec. VI.B)", "",
+                "Numbers only: the paper states no measure to judge them by; docs/findings.md holds the "
+                "criteria and the verdict.", ""]
+        out += [line for summary in online for line in (summary, "")]
     return "\n".join(out).rstrip() + "\n"
 
 
@@ -697,7 +703,9 @@ def write_report() -> None:
         # after a code change every cached run is stale until retrained: keep the report judged before
         print(f"no current run for any claim (all missing or stale: `repro status`); kept {out_dir / 'REPORT.md'}")
         return
-    atomic_write_text(out_dir / "REPORT.md", _markdown(by_profile, figures))
+    online = [online_summary(spec) for spec in map(load_spec, figure_names())
+              if spec.kind == "online" and run_folders(spec.figure)]
+    atomic_write_text(out_dir / "REPORT.md", _markdown(by_profile, figures, online))
     atomic_write_text(out_dir / "REPORT.csv", _csv(by_profile))
     for profile, rs in by_profile.items():
         for claim, r in rs:
