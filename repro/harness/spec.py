@@ -14,7 +14,7 @@ from typing import Any
 
 from repro import paths
 from repro.errors import ReproError
-from repro.sim.action import ACTION_ORIGINS, K_B_RANGE
+from repro.sim.action import ACTION_ORIGINS, K_B_RANGE, OBSERVATIONS
 from repro.sim.action import METHODS as ACTION_METHODS
 from repro.tomlfile import check_keys, closest, expect_number, read_toml
 
@@ -348,8 +348,6 @@ def _load_raw(path: Path, chain: tuple[Path, ...], profile: str | None) -> tuple
 
 
 def _observation(where: str, value: Any) -> str:
-    from repro.sim.env import OBSERVATIONS
-
     return _one_of(where, "observation", value, OBSERVATIONS)
 
 

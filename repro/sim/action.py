@@ -20,6 +20,7 @@ FILTER_KEEP = 0.9  # Eq. (6): a_fb = 0.9 a_fb_last + 0.1 a_nn
 # reset pose, so that an untrained IML policy holds the pose it starts in (legged_gym's default
 # joint positions). The paper does not say; docs/fidelity.md.
 ACTION_ORIGINS = ("range_middle", "reset_pose")
+OBSERVATIONS = ("paper", "onboard")  # Eq. (4) as in Secs. IV-V; Sec. VI's for the real robot (roll, pitch, no linear velocity)
 K_B_RANGE = (0.0, 2.0)  # paper Sec. IV.C: a_ff and a_fb are both in [-1, 1], so k_b in [0, 2]
 
 
@@ -50,8 +51,10 @@ def feedback_gain(method: Method, k_b: float | np.ndarray, n_joints: int) -> np.
     """Per-joint k_b of Eq. (7); IML's action is a_fb itself, i.e. gain 1."""
     gain = np.broadcast_to(np.asarray(k_b, dtype=float), (n_joints,)).copy() if method.uses_feedforward else np.ones(n_joints)
     low, high = K_B_RANGE
-    if np.any((gain < low) | (gain > high)) or not np.all(np.isfinite(gain)):
-        raise ReproError(f"k_b = {k_b!r} is outside the allowed range [0, 2] (paper Eq. 7)")
+    bad = [float(g) for g in gain if not (np.isfinite(g) and low <= g <= high)]
+    if bad:  # named by value, not as the per-joint array the env hands in
+        shown = ", ".join(f"{b:g}" for b in dict.fromkeys(bad))
+        raise ReproError(f"k_b = {shown} is outside the allowed range [0, 2] (paper Eq. 7)")
     return gain
 
 

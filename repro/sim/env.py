@@ -27,7 +27,7 @@ import pybullet as p
 from repro import MAX_EPISODE_STEPS
 from repro.errors import ReproError
 from repro.tomlfile import closest
-from repro.sim.action import ACTION_ORIGINS, ActionPath, feedback_gain, get_method
+from repro.sim.action import ACTION_ORIGINS, OBSERVATIONS, ActionPath, feedback_gain, get_method
 from repro.sim.feedforward import Gait, angle_to_action, load_gait
 from repro.sim.physics import Simulation
 from repro.sim.rewards import RewardInputs, load_mix
@@ -38,7 +38,6 @@ FALL_DEG = 10.0
 MAX_JOINT_SPEED_RAD_S = 100.0
 MAX_BASE_SPEED_M_S = 20.0
 HEADING_FOLLOW = 0.01  # per control step: the yaw_heading term's heading follows yaw with a 1 s time constant
-OBSERVATIONS = ("paper", "onboard")  # Eq. (4) as in Secs. IV-V; Sec. VI's for the real robot
 
 
 def joint_kind(name: str) -> str:
