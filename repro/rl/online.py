@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from repro.errors import ReproError, TrainingDiverged
+from repro.errors import ReproError
 from repro.files import (
     CKPT_DIR,
     CKPT_STATE,
@@ -39,7 +39,7 @@ from repro.files import (
     prune_checkpoints,
     read_curve,
 )
-from repro.rl.train import InstructionPPO, build_model, save_policy
+from repro.rl.train import InstructionPPO, build_model, check_finite, save_policy
 from repro.sim.env import InstructionEnv
 from repro.sim.online import OnlineEnv, Schedule, World
 from repro.sim.robots import CONTROL_DT_S
@@ -84,7 +84,7 @@ def train_online(config: Any, run_dir: Path) -> str:
             model._update_current_progress_remaining(model.num_timesteps, total)
             model.dump_logs(len(rows) + 1)  # the episode's return into tb/, as learn() logs it
             model.train()  # PPO on that episode, while (in simulated time) the robot walked on the feedforward
-            _check_finite(model)
+            check_finite(model)
             rows.append(_row(model, robot, len(rows) + 1, wall_before + time.monotonic() - started,
                              (model.num_timesteps - steps_before) / max(time.monotonic() - row_start, 1e-9)))
             if model.num_timesteps >= total or model.num_timesteps + model.n_steps - last_ckpt > config.checkpoint_every:
@@ -98,17 +98,6 @@ def train_online(config: Any, run_dir: Path) -> str:
         return note
     finally:
         vec.close()
-
-
-def _check_finite(model: InstructionPPO) -> None:
-    """After each update, as episodic training checks it: finite losses, a positive std, finite weights."""
-    for name in ("train/loss", "train/value_loss", "train/policy_gradient_loss", "train/std"):
-        value = model.logger.name_to_value.get(name)
-        if value is not None and not (np.isfinite(value) and (value > 0.0 or name != "train/std")):
-            raise TrainingDiverged(f"{name.removeprefix('train/')} = {value} after the update", model.num_timesteps)
-    for name, tensor in model.policy.state_dict().items():
-        if not torch.isfinite(tensor).all():
-            raise TrainingDiverged(f"non-finite values in network parameter '{name}'", model.num_timesteps)
 
 
 def _row(model: InstructionPPO, robot: OnlineEnv, number: int, wall_s: float, steps_per_s: float) -> dict[str, Any]:

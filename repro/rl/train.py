@@ -336,7 +336,7 @@ class _CurveAndCheckpoints(BaseCallback):
     def finish_iteration(self) -> None:
         """Write the row of the iteration just trained; checkpoint if the next would exceed the gap."""
         self.pending = False
-        _check_finite(self.model)
+        check_finite(self.model)
         now = time.monotonic()
         steps = int(self.model.num_timesteps)
         returns = [ret for ret, _, _ in self.model.episodes]
@@ -366,7 +366,7 @@ class _CurveAndCheckpoints(BaseCallback):
         })
 
 
-def _check_finite(model: PPO) -> None:
+def check_finite(model: PPO) -> None:
     """After each update: the losses SB3 logged and every network parameter must be finite."""
     logged = model.logger.name_to_value
     for name in ("train/loss", "train/value_loss", "train/policy_gradient_loss", "train/std"):
