@@ -29,6 +29,7 @@ from repro.harness.cache import (
     run_state,
 )
 from repro.harness.spec import expand, load_spec
+from repro.harness.worker import git_state
 from repro.paths import ROOT
 
 # --- keys ----------------------------------------------------------------------------------------
@@ -348,3 +349,23 @@ def test_remove_run_leaves_nothing_behind(tmp_path: Path) -> None:
     folder = run_folder(tmp_path, **{"curve.csv": curve_text(1)})
     remove_run(folder)
     assert list(folder.parent.iterdir()) == []
+
+
+def test_a_rewritten_result_or_figure_leaves_the_tree_clean_and_a_code_edit_does_not(tmp_path: Path) -> None:
+    def git(*args: str) -> None:
+        subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args], cwd=tmp_path, check=True,
+                       capture_output=True)
+
+    for name in ("repro.py", "results/fig5/curve.csv", "paper_figures/REPORT.md"):
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text("1\n")
+    git("init", "-q")
+    git("add", "-A")
+    git("commit", "-qm", "first")
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=tmp_path, capture_output=True, text=True).stdout.strip()
+    assert git_state(tmp_path) == (head, False)
+    (tmp_path / "results/fig5/curve.csv").write_text("2\n")
+    (tmp_path / "paper_figures/REPORT.md").write_text("2\n")
+    assert git_state(tmp_path) == (head, False), "a replay rewriting a committed CSV is not an edit of the code"
+    (tmp_path / "repro.py").write_text("2\n")
+    assert git_state(tmp_path) == (head, True)

@@ -234,18 +234,22 @@ def meta_base() -> dict[str, Any]:
     }
 
 
-def git_state() -> tuple[str | None, bool | None]:
-    """HEAD and whether the tree differs from it; read-only (--no-optional-locks: others share the tree)."""
+OUTPUT_FOLDERS = ("results", "paper_figures")  # what runs write: an edit there is not an edit of the code
+
+
+def git_state(root: Path = paths.ROOT) -> tuple[str | None, bool | None]:
+    """HEAD and whether the code differs from it (the committed outputs may: a replay rewrites its CSV);
+    read-only (--no-optional-locks: others share the tree)."""
     def git(*args: str) -> str | None:
         try:
-            done = subprocess.run(["git", "--no-optional-locks", *args], cwd=paths.ROOT, capture_output=True,
+            done = subprocess.run(["git", "--no-optional-locks", *args], cwd=root, capture_output=True,
                                   text=True, timeout=10)
         except (OSError, subprocess.TimeoutExpired):
             return None
         return done.stdout if done.returncode == 0 else None
 
     commit = git("rev-parse", "HEAD")
-    status = git("status", "--porcelain", "--untracked-files=no")
+    status = git("status", "--porcelain", "--untracked-files=no", "--", ".", *(f":!{d}" for d in OUTPUT_FOLDERS))
     return (commit.strip() if commit else None), (bool(status.strip()) if status is not None else None)
 
 
