@@ -38,6 +38,24 @@ def repro() -> Callable[..., subprocess.CompletedProcess]:
 
 
 @pytest.fixture
+def repro_main(capsys: pytest.CaptureFixture[str]) -> Callable[..., subprocess.CompletedProcess]:
+    """`repro ARGS` through the console script's own function, in this process: for usage and
+    messages, where a fresh interpreter costs seconds and checks nothing more (the `repro`
+    fixture starts one)."""
+    from repro.cli import main
+
+    def run(*args: str) -> subprocess.CompletedProcess:
+        try:
+            code = main(list(args))
+        except SystemExit as exc:  # argparse's --help and its usage errors
+            code = exc.code
+        out, err = capsys.readouterr()
+        return subprocess.CompletedProcess(["repro", *args], code, out, err)
+
+    return run
+
+
+@pytest.fixture
 def hold_lock() -> Iterator[Callable[[Path], subprocess.Popen]]:
     """Start another process that holds a run's lock until the test kills it (or it is killed at the end)."""
     holders: list[subprocess.Popen] = []

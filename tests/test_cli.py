@@ -26,8 +26,8 @@ from repro.paths import ROOT
     "command", [[], ["list"], ["run"], ["status"], ["clean"], ["plot"], ["report"], ["bench"], ["gait"],
                 ["gait", "list"], ["gait", "show"], ["render"], ["evaluate"], ["replay"], ["probe"]],
 )
-def test_help_everywhere(command: list[str], repro) -> None:
-    result = repro(*command, "--help")
+def test_help_everywhere(command: list[str], repro_main) -> None:
+    result = repro_main(*command, "--help")
     assert result.returncode == 0 and result.stdout.startswith("usage: repro")
 
 
@@ -49,10 +49,17 @@ def test_help_everywhere(command: list[str], repro) -> None:
         (["gait", "show"], "the following arguments are required: NAME"),
     ],
 )
-def test_bad_usage_exits_2_without_a_traceback(args: list[str], message: str, repro) -> None:
-    result = repro(*args)
+def test_bad_usage_exits_2_without_a_traceback(args: list[str], message: str, repro_main) -> None:
+    result = repro_main(*args)
     assert result.returncode == 2
     assert message in result.stderr and "Traceback" not in result.stderr
+
+
+def test_the_installed_entry_point_gives_help_and_usage_errors_like_main(repro) -> None:
+    assert repro("list", "--help").stdout.startswith("usage: repro list")
+    result = repro("plot", "fig5", "fig77")
+    assert result.returncode == 2 and "unknown figure 'fig77' (did you mean 'fig7'?)" in result.stderr
+    assert "Traceback" not in result.stderr
 
 
 def test_output_into_a_closed_pipe_exits_quietly_like_head_expects() -> None:
