@@ -509,7 +509,7 @@ def online_figure(spec: Spec, data: FigureOnline) -> Any:
             if field != "reward":
                 ax.axhline(0.0, color="k", linewidth=0.8)
             outcome = online_outcome(task, field)
-            ax.text(0.02, 0.95, f"first -> last {stats.FINAL_FRACTION:.0%} of the time: {outcome.text()}",
+            ax.text(0.02, 0.95, f"first -> last {stats.FINAL_FRACTION:.0%} of the time:\n{outcome.text()}",
                     transform=ax.transAxes, va="top", fontsize=7, bbox={"facecolor": "white", "alpha": 0.8, "linewidth": 0})
         falls = ", ".join(str(s.falls) for s in task.seeds) or "-"
         n = len(task.seeds)
