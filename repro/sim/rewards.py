@@ -11,13 +11,14 @@ from functools import lru_cache
 from typing import Callable
 
 import numpy as np
+from pydantic import ConfigDict, model_validator
 
 from repro import paths
 from repro.errors import ReproError
-from repro.tomlfile import closest, expect_number, read_toml
+from repro.schema import Number, Table, load_table
+from repro.tomlfile import closest
 
 REWARDS_FILE = paths.DATA_DIR / "rewards.toml"
-ONLY_POSITIVE = "only_positive"  # a mix's setting, not a term
 
 
 @dataclass(frozen=True)
@@ -124,24 +125,34 @@ class RewardMix:
         return (max(total, 0.0) if self.only_positive else total), terms
 
 
+class MixTable(Table):
+    """One [NAME] table of rewards.toml: term = weight, for terms of TERMS, summed in the order written."""
+
+    model_config = ConfigDict(extra="allow")
+    __pydantic_extra__: dict[str, Number]
+    only_positive: bool = False
+
+    @model_validator(mode="after")
+    def _known_terms(self) -> "MixTable":
+        terms = self.model_extra or {}
+        unknown = [term for term in terms if term not in TERMS]
+        if unknown or not terms:
+            said = f"unknown term '{unknown[0]}'{closest(unknown[0], TERMS)}" if unknown else "no term"
+            raise ValueError(f"{said}; terms: {', '.join(TERMS)} (term = weight)")
+        return self
+
+
+class MixesFile(Table):
+    """repro/data/rewards.toml: one table a mix, its name the table's."""
+
+    model_config = ConfigDict(extra="allow")
+    __pydantic_extra__: dict[str, MixTable]
+
+
 @lru_cache(maxsize=1)
 def _mixes() -> dict[str, RewardMix]:
-    raw = read_toml(REWARDS_FILE)
-    mixes = {}
-    for name, table in raw.items():
-        where = f"{REWARDS_FILE}: [{name}]"
-        if not isinstance(table, dict) or not table:
-            raise ReproError(f"{where}: a mix must be a non-empty table of term = weight")
-        table = dict(table)
-        only_positive = table.pop(ONLY_POSITIVE, False)
-        if not isinstance(only_positive, bool):
-            raise ReproError(f"{where}: key '{ONLY_POSITIVE}' = {only_positive!r}; allowed: true or false")
-        for term, weight in table.items():
-            if term not in TERMS:
-                raise ReproError(f"{where}: unknown term '{term}'{closest(term, TERMS)}; terms: {', '.join(TERMS)}")
-            expect_number(where, term, weight)
-        mixes[name] = RewardMix(name, tuple((term, float(w)) for term, w in table.items()), only_positive)
-    return mixes
+    mixes: dict[str, MixTable] = load_table(MixesFile, REWARDS_FILE).model_extra or {}
+    return {name: RewardMix(name, tuple((mix.model_extra or {}).items()), mix.only_positive) for name, mix in mixes.items()}
 
 
 def mix_names() -> list[str]:
