@@ -59,7 +59,7 @@ def test_a_spec_may_name_its_profile_and_the_command_line_overrides_it(trial_pro
 
 @pytest.mark.parametrize(("table", "message"), [
     ('[trial]\ndescription = "x"\naction_origin = "crouch"\n', "key 'action_origin' = 'crouch'; allowed: range_middle, reset_pose"),
-    ('[trial]\ndescription = "x"\n[trial.rewards]\nwalk = "walkk"\n', r"rewards.walk: .*'walkk' \(did you mean 'walk'\?\)"),
+    ('[trial]\ndescription = "x"\n[trial.rewards]\nwalk = "walkk"\n', r"key 'rewards.walk' = 'walkk' \(did you mean 'walk'\?\)"),
     ('[trial]\ndescription = "x"\nk_b = 0.3\n', "unknown key 'k_b'"),
 ])
 def test_a_bad_profile_names_the_file_the_profile_and_the_key(table: str, message: str, trial_profile: Path) -> None:

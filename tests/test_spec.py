@@ -1,5 +1,6 @@
 """Spec validation (real bad files through the real CLI) and grid expansion."""
 
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -50,10 +51,10 @@ def write(tmp_path: Path, text: str, name: str = "myfig.toml") -> Path:
 # (edit of GOOD, substrings the message must contain: the key, the bad value, what is allowed)
 BAD = {
     "unknown key": (("methods = ", "metods = "), ["unknown key 'metods'", "did you mean 'methods'", "allowed keys"]),
-    "unknown method": (('"IML", "INL"', '"IML", "IMX"'), ["'methods'", "'IMX'", "IML, IML-RO, INL, INL-RO"]),
-    "k_b out of range": (("[0.1, 0.5]", "[0.1, 2.5]"), ["'k_b'", "2.5", "[0.0, 2.0]"]),
+    "unknown method": (('"IML", "INL"', '"IML", "IMX"'), ["'methods[1]'", "'IMX'", "IML, IML-RO, INL, INL-RO"]),
+    "k_b out of range": (("[0.1, 0.5]", "[0.1, 2.5]"), ["'k_b[1]'", "2.5", "[0.0, 2.0]"]),
     "k_b twice": (("[0.1, 0.5]", "[0.5, 0.5]"), ["'k_b'", "twice"]),
-    "unknown gait": (('["biped_walk"]', '["biped_wlak"]'), ["'gaits'", "'biped_wlak'", "did you mean 'biped_walk'"]),
+    "unknown gait": (('["biped_walk"]', '["biped_wlak"]'), ["'gaits[0]'", "'biped_wlak'", "did you mean 'biped_walk'"]),
     "gait of other robot": (('["biped_walk"]', '["a1_trot"]'), ["'gaits'", "'a1_trot'", "robot 'a1'", "biped_walk"]),
     "unknown robot": (('robot = "biped"', 'robot = "bipod"'), ["'robot'", "'bipod'", "did you mean 'biped'", "a1"]),
     "unknown reward": (('seeds = 2', 'seeds = 2\nreward = "wallk"'), ["'reward'", "'wallk'", "did you mean 'walk'", "hop_pronk"]),
@@ -69,7 +70,7 @@ BAD = {
     "seeds not a count": (("seeds = 2", "seeds = 1.5"), ["'seeds'", "1.5", "whole number"]),
     "plot curve_by": (('curve_by = "method"', 'curve_by = "seed"'), ["[plot]", "'curve_by'", "'seed'", "method, k_b, gait"]),
     "plot panel unknown": (('curve_by = "method"', 'curve_by = "method"\npanels = ["reward", "length"]'),
-                           ["[plot]", "'panels'", "'length'", "allowed: reward, episode_length"]),
+                           ["[plot]", "'panels[1]'", "'length'", "allowed: reward, episode_length"]),
     "plot panel twice": (('curve_by = "method"', 'curve_by = "method"\npanels = ["reward", "reward"]'),
                          ["[plot]", "'panels'", "'reward' twice", "each value is one panel"]),
     "k_b missing with INL": (("k_b = [0.1, 0.5]\n", ""), ["missing required key 'k_b'", "methods INL bound",
@@ -81,9 +82,9 @@ BAD = {
     "empty gaits": (('["biped_walk"]', "[]"), ["'gaits'", "[]", "a non-empty list of", "biped_walk"]),
     "empty methods": (('["IML", "INL"]', "[]"), ["'methods'", "[]", "a non-empty list of IML, IML-RO"]),
     "empty k_b": (("[0.1, 0.5]", "[]"), ["'k_b'", "[]", "a non-empty list of numbers in [0.0, 2.0]"]),
-    "k_b negative": (("[0.1, 0.5]", "[-0.1, 0.5]"), ["'k_b'", "-0.1", "[0.0, 2.0]"]),
-    "k_b not a number": (("[0.1, 0.5]", '[0.1, "half"]'), ["'k_b'", "'half'", "a finite number in [0.0, 2.0]"]),
-    "k_b nan": (("[0.1, 0.5]", "[0.1, nan]"), ["'k_b'", "nan", "a finite number in [0.0, 2.0]"]),
+    "k_b negative": (("[0.1, 0.5]", "[-0.1, 0.5]"), ["'k_b[0]'", "-0.1", "[0.0, 2.0]"]),
+    "k_b not a number": (("[0.1, 0.5]", '[0.1, "half"]'), ["'k_b[1]'", "'half'", "a finite number in [0.0, 2.0]"]),
+    "k_b nan": (("[0.1, 0.5]", "[0.1, nan]"), ["'k_b[1]'", "nan", "a finite number in [0.0, 2.0]"]),
     "steps wrong type": (("steps = 40960", 'steps = "lots"'), ["'steps'", "'lots'", "a whole number >= 1"]),
     "steps negative": (("steps = 40960", "steps = -5"), ["'steps'", "-5", "a whole number >= 1"]),
     "seeds zero": (("seeds = 2", "seeds = 0"), ["'seeds'", "0", "a whole number in [1, 1000]"]),
@@ -92,18 +93,18 @@ BAD = {
     "smoke unknown key": (("steps = 2048", "step = 2048"), ["[smoke]", "unknown key 'step'", "did you mean 'steps'"]),
     "smoke not a table": (("[smoke]\nsteps = 2048\n\n[smoke.ppo]\nbuffer_size = 1024\nbatch_size = 256\n", "[[smoke]]\nsteps = 2048\n"),
                           ["'smoke'", "[{'steps': 2048}]", "a table"]),
-    "ppo not a table": (("[ppo]\nlearning_rate = 1e-4\n", "ppo = 1e-4\n"), ["'ppo'", "0.0001", "a table of PPO settings"]),
+    "ppo not a table": (("[ppo]\nlearning_rate = 1e-4\n", "ppo = 1e-4\n"), ["'ppo'", "0.0001", "a table", "PPO settings"]),
     "plot not a table": (('[ppo]\nlearning_rate = 1e-4\n\n[plot]\ncurve_by = "method"\n', 'plot = "method"\n'),
                          ["'plot'", "'method'", "a table"]),
     "ppo bool for number": (("learning_rate = 1e-4", "learning_rate = true"), ["'learning_rate'", "True", "a finite number in [1e-12, 1000.0]"]),
     "ppo infinite": (("learning_rate = 1e-4", "learning_rate = inf"), ["'learning_rate'", "inf", "a finite number"]),
     "ppo number beyond float": (("learning_rate = 1e-4", "ent_coef = 1" + "0" * 400), ["'ent_coef'", "a finite number"]),
-    "ppo layer widths": (("learning_rate = 1e-4", "actor_hidden = [512, 0]"), ["'actor_hidden'", "[512, 0]", "layer widths"]),
+    "ppo layer widths": (("learning_rate = 1e-4", "actor_hidden = [512, 0]"), ["'actor_hidden[1]' = 0", "a whole number >= 1", "layer widths"]),
     "ppo float for int": (("learning_rate = 1e-4", "n_epochs = 2.5"), ["'n_epochs'", "2.5", "a whole number"]),
     "variant unknown key": (("[plot]", "[variants.fast]\nlearnin_rate = 1e-3\n\n[plot]"),
                             ["[variants.fast]", "'learnin_rate'", "did you mean 'learning_rate'"]),
     "variant bad name": (("[plot]", '[variants."a_b"]\nlearning_rate = 1e-3\n\n[plot]'),
-                         ["[variants.a_b]", "'a_b'", "letters, digits, '.' or '-'", "run folder names"]),
+                         ["key 'variants' has key 'a_b'", "letters, digits, '.' or '-'", "run folder names"]),
     "variant batch > buffer": (("[plot]", "[variants.big]\nbatch_size = 40960\n\n[plot]"),
                                ["[variants.big]", "batch_size = 40960", "buffer_size = 20480"]),
     "variant wrong type": (("[plot]", '[variants.bf]\nmatmul_precision = "bf16"\n\n[plot]'),
@@ -154,7 +155,7 @@ def test_a_plot_table_in_a_derived_spec_is_refused_not_ignored(tmp_path: Path) -
     """Fig. 10-12 draw no curves: a [plot] there would change nothing, so it must not pass silently."""
     path = write(tmp_path, 'title = "x"\nkind = "adaptation"\nsource = "fig8"\n\n[plot]\nsmoothing = 5\n')
     with pytest.raises(ReproError, match=r"myfig.toml: key 'plot' is not allowed in a spec of kind 'adaptation' .*"
-                                         r"'curves' figures\); allowed keys: kind, source, title"):
+                                         r"'curves' figures\); allowed keys: kind, profile, source, title"):
         load_spec(str(path))
 
 
@@ -267,6 +268,7 @@ def test_run_config_round_trips_and_rejects_stale_dicts() -> None:
 # --- what a user's spec may leave out -------------------------------------------------------------
 
 SMOKE_BLOCK = "[smoke]\nsteps = 2048\n\n[smoke.ppo]\nbuffer_size = 1024\nbatch_size = 256\n"
+DEFAULT_SMOKE_BLOCK = "[smoke]\nsteps = 2048\nseeds = 1\n\n[smoke.ppo]\nbuffer_size = 1024\nbatch_size = 256\nn_envs = 1\n"
 
 
 def _without_smoke(text: str) -> str:
@@ -283,8 +285,8 @@ def _without_smoke(text: str) -> str:
 def test_a_spec_without_smoke_gets_the_block_every_paper_spec_writes(tmp_path: Path) -> None:
     mine = GOOD.replace(SMOKE_BLOCK, "")
     assert "[smoke" not in mine
-    explicit = GOOD.replace(SMOKE_BLOCK, "[smoke]\nsteps = 2048\nseeds = 1\n\n[smoke.ppo]\nbuffer_size = 1024\n"
-                                         "batch_size = 256\nn_envs = 1\n")  # DEFAULT_SMOKE written out
+    explicit = GOOD.replace(SMOKE_BLOCK, DEFAULT_SMOKE_BLOCK)
+    assert tomllib.loads(DEFAULT_SMOKE_BLOCK)["smoke"] == DEFAULT_SMOKE
     default, written = (expand(load_spec(str(write(tmp_path, text, name))), smoke=True)
                         for text, name in ((mine, "mine.toml"), (explicit, "mine_too.toml")))
     assert [c.to_dict() | {"figure": ""} for c in default] == [c.to_dict() | {"figure": ""} for c in written]
@@ -295,17 +297,21 @@ def test_a_spec_without_smoke_gets_the_block_every_paper_spec_writes(tmp_path: P
 @pytest.mark.parametrize("path", sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "experiments").rglob("*.toml")))
 def test_every_experiment_expands_the_same_with_its_smoke_block_left_out(path: str, tmp_path: Path) -> None:
     """The default [smoke] is what the specs under experiments/ write: leaving it out changes no run,
-    and the specs that do write one keep their configs (and keys) as they are."""
-    import tomllib
-
+    and the specs that do write one keep their configs (and keys) as they are; a curves spec
+    without one expands as if it wrote the default out."""
     text = (ROOT / path).read_text()
     raw = tomllib.loads(text)
     spec = load_spec(str(ROOT / path))
-    if spec.kind != "curves" or {**raw["smoke"], "seeds": raw["smoke"].get("seeds", 1)} != DEFAULT_SMOKE:
-        pytest.skip("no [smoke] block, or one other than the default")
-    copy = write(tmp_path, _without_smoke(text), Path(path).name)
+    if spec.kind != "curves":
+        pytest.skip("only curves specs take the default [smoke]")
+    if "smoke" not in raw:
+        without, written = spec, load_spec(str(write(tmp_path, f"{text}\n{DEFAULT_SMOKE_BLOCK}", Path(path).name)))
+    elif {**raw["smoke"], "seeds": raw["smoke"].get("seeds", 1)} == DEFAULT_SMOKE:
+        without, written = load_spec(str(write(tmp_path, _without_smoke(text), Path(path).name))), spec
+    else:
+        pytest.skip("a [smoke] block other than the default")
     for smoke in (False, True):
-        assert [c.to_dict() for c in expand(load_spec(str(copy)), smoke)] == [c.to_dict() for c in expand(spec, smoke)]
+        assert [c.to_dict() for c in expand(without, smoke)] == [c.to_dict() for c in expand(written, smoke)]
 
 
 IML_ONLY = GOOD.replace('methods = ["IML", "INL"]', 'methods = ["IML", "IML-RO"]')
@@ -367,7 +373,7 @@ BAD_ONLINE = {
                           ["[tasks.turn]", "'k_b_joints.hip_roll'", "3", "[0.0, 2.0]"]),
     "learn_s not whole steps": (("learn_s = 3.3 ", "learn_s = 3.305 "),
                                 ["[episode]", "'learn_s'", "3.305", "whole number of 0.01 s control steps"]),
-    "episode key missing": (("start_s = 1.2 ", ""), ["[episode]", "missing required key(s): start_s"]),
+    "episode key missing": (("start_s = 1.2 ", ""), ["[episode]", "missing required key 'start_s'"]),
     "buffer not one episode": (("buffer_size = 330", "buffer_size = 320"),
                                ["[ppo]", "buffer_size = 320", "n_envs = 1 and buffer_size = 330", "one update per episode"]),
     "method without feedforward": (('method = "INL"', 'method = "IML"'), ["'method'", "'IML'", "allowed: INL, INL-RO"]),

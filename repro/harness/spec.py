@@ -2,21 +2,33 @@
 
 A spec is validated completely before anything runs, so a typo in the 18th k_b value fails in a
 second, not after 17 minutes of training: every message names the file, the key, the bad value
-and what is allowed.
+and what is allowed. Specs, the PPO settings (repro/data/ppo.toml) and the profiles
+(repro/data/profiles.toml) are declared as pydantic models here; repro/schema.py words their errors.
 """
 
-import math
 import re
-from collections.abc import Sequence
+from collections.abc import Callable
 from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal, get_args, get_origin
+
+from pydantic import (
+    AfterValidator,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationInfo,
+    create_model,
+    model_validator,
+)
+from pydantic.fields import FieldInfo
 
 from repro import paths
 from repro.errors import ReproError
+from repro.schema import Table, Text, Within, load_table, one_of
 from repro.sim.action import ACTION_ORIGINS, K_B_RANGE, OBSERVATIONS
 from repro.sim.action import METHODS as ACTION_METHODS
-from repro.tomlfile import check_keys, closest, expect_number, read_toml
+from repro.tomlfile import closest, read_toml
 
 PPO_FILE = paths.DATA_DIR / "ppo.toml"
 PROFILES_FILE = paths.DATA_DIR / "profiles.toml"
@@ -37,54 +49,435 @@ DEFAULT_SEEDS = 3
 DEFAULT_SMOKE_SEEDS = 1
 VARIANT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9.-]{0,31}")  # part of run folder names: no '_', '/' or spaces
 MAX_SEEDS = 1000  # far beyond any study; a typo of 10**9 seeds must fail here, not hang expanding the grid
-
-_CURVES_REQUIRED = {"title", "kind", "robot", "gaits", "methods", "steps"}
-_CURVES_OPTIONAL = {"k_b", "smoke", "reward", "seeds", "ppo", "variants", "plot", "profile", "observation", "k_b_joints"}
-_DERIVED_REQUIRED = {"title", "kind", "source"}
-_ONLINE_REQUIRED = {"title", "kind", "robot", "gait", "method", "minutes", "episode", "tasks"}
-_ONLINE_OPTIONAL = {"observation", "seeds", "ppo", "smoke", "plot"}
-_ONLINE_SMOKE_KEYS = {"minutes"}, {"seeds", "ppo"}
-_TASK_REQUIRED = {"reward", "k_b"}
-_TASK_OPTIONAL = {"k_b_joints"}
-# An online run's episode (paper Sec. VI.B: about 5.5 s): the robot learns for `learn_s`, then walks on
-# the feedforward alone while PPO updates (`update_s`, simulated time, not wall-clock) and for
-# `recover_s` more; `start_s` of feedforward alone come before the first episode (stepping in place).
-EPISODE_KEYS = ("learn_s", "update_s", "recover_s", "start_s")
 ONLINE_CHECKPOINT_EPISODES = 10  # at most ~1 simulated minute of learning lost to a crash
-_SMOKE_REQUIRED = {"steps"}
-_SMOKE_OPTIONAL = {"seeds", "ppo"}
 # A spec without [smoke] gets this one, the block every paper spec writes out: two PPO updates of
 # 1024 steps from one env (a 1000-step episode ends in every smoke run, so no NaN curve rows).
 DEFAULT_SMOKE: dict[str, Any] = {"steps": 2048, "seeds": 1, "ppo": {"buffer_size": 1024, "batch_size": 256, "n_envs": 1}}
-_PLOT_KEYS = {"curve_by", "smoothing", "panels"}
 
-# Ranges of the numeric PPO settings; the type of each setting is that of its default in ppo.toml.
-_PPO_RANGES: dict[str, tuple[float | None, float | None]] = {
-    "batch_size": (2, None),
-    "buffer_size": (2, None),
-    "n_epochs": (1, None),
-    "n_envs": (1, None),
-    "learning_rate": (1e-12, 1e3),  # far past any use (1e3 diverges in one update); ~3e37 overflows torch's float
-    "clip_range": (1e-12, None),
-    "max_grad_norm": (1e-12, None),
-    "gamma": (0.0, 1.0),
-    "gae_lambda": (0.0, 1.0),
-    "ent_coef": (0.0, None),
-    "vf_coef": (0.0, None),
-    "adam_eps": (1e-12, 1.0),
-    "action_mean_scale": (1e-3, 1e3),
-}
-# Values repro/rl/train.py can build (it may import this table so that the two never disagree).
+
+# --- the PPO settings ------------------------------------------------------------------------------
+
+def _not_normalised(normalise: bool) -> bool:
+    if normalise:
+        raise ValueError("false (observations are SI units; normalising them is not implemented)")
+    return normalise
+
+
+LayerWidths = Annotated[list[Annotated[int, Within(1)]], Field(min_length=1, description="hidden layer widths")]
+
+
+class PpoSettings(Table):
+    """repro/data/ppo.toml, every setting with its type and range (the file says why each value);
+    each Literal lists the values repro/rl/train.py builds."""
+
+    batch_size: Annotated[int, Within(2)]
+    buffer_size: Annotated[int, Within(2)]
+    learning_rate: Annotated[float, Within(1e-12, 1e3)]  # 1e3 diverges in one update; ~3e37 overflows torch's float
+    ent_coef: Annotated[float, Within(0.0)]
+    clip_range: Annotated[float, Within(1e-12)]
+    gae_lambda: Annotated[float, Within(0.0, 1.0)]
+    n_epochs: Annotated[int, Within(1)]
+    actor_hidden: LayerWidths
+    critic_hidden: LayerWidths
+    gamma: Annotated[float, Within(0.0, 1.0)]
+    lr_schedule: Literal["constant", "linear"]
+    normalize_observations: Annotated[bool, AfterValidator(_not_normalised)]
+    activation: Literal["tanh", "relu", "silu", "elu"]
+    log_std_init: Annotated[float, Within()]
+    max_grad_norm: Annotated[float, Within(1e-12)]
+    vf_coef: Annotated[float, Within(0.0)]
+    n_envs: Annotated[int, Within(1)]
+    adam_eps: Annotated[float, Within(1e-12, 1.0)]
+    action_mean_scale: Annotated[float, Within(1e-3, 1e3)]
+    ratio: Literal["joint", "per_dim"]
+    value_loss: Literal["mse", "clipped_max"]
+    entropy: Literal["sum", "mean"]
+    advantage_norm: Literal["minibatch", "buffer"]
+    matmul_precision: Literal["float32", "bfloat16"]
+
+
 PPO_CHOICES: dict[str, tuple[Any, ...]] = {
-    "lr_schedule": ("constant", "linear"),
-    "activation": ("tanh", "relu", "silu", "elu"),
-    "normalize_observations": (False,),  # observations are SI units; normalising is not implemented
-    "ratio": ("joint", "per_dim"),
-    "value_loss": ("mse", "clipped_max"),
-    "entropy": ("sum", "mean"),
-    "advantage_norm": ("minibatch", "buffer"),
-    "matmul_precision": ("float32", "bfloat16"),
+    name: get_args(setting.annotation) for name, setting in PpoSettings.model_fields.items()
+    if get_origin(setting.annotation) is Literal
 }
+# a spec's [ppo], [variants.NAME] and [smoke.ppo]: any of the settings, each over the one below it
+PpoOverrides = create_model("PpoOverrides", __base__=Table, **{
+    name: (setting.annotation, FieldInfo.merge_field_infos(setting, default=None))
+    for name, setting in PpoSettings.model_fields.items()})
+
+
+def load_ppo_defaults() -> dict[str, Any]:
+    """repro/data/ppo.toml: the paper's PPO settings plus the ones it leaves out."""
+    return load_table(PpoSettings, PPO_FILE).model_dump()
+
+
+def merge_ppo(base: dict[str, Any], overrides: Table) -> dict[str, Any]:
+    """`base` updated by the PPO settings a table gives."""
+    return {**base, **overrides.model_dump(exclude_unset=True, include=set(PpoSettings.model_fields))}
+
+
+def _one_update(table: str, ppo: dict[str, Any]) -> None:
+    """Settings one PPO update can use; `table` is the one whose merge made them."""
+    if ppo["batch_size"] > ppo["buffer_size"]:
+        raise ValueError(f"[{table}] batch_size = {ppo['batch_size']} exceeds buffer_size = {ppo['buffer_size']}; "
+                         "allowed: batch_size <= buffer_size (a minibatch is part of one update's samples)")
+    if ppo["buffer_size"] % ppo["n_envs"]:
+        raise ValueError(f"[{table}] buffer_size = {ppo['buffer_size']} is not a multiple of n_envs = "
+                         f"{ppo['n_envs']}; allowed: buffer_size = n_steps * n_envs")
+
+
+def _short_of_one_update(key: str, steps: int, ppo: dict[str, Any]) -> str:
+    """What is wrong with `steps` training runs under `ppo`: fewer than one update ('' if nothing)."""
+    buffer = ppo["buffer_size"]
+    return f"key '{key}' = {steps} is less than one PPO update (buffer_size = {buffer}); allowed: >= {buffer}" \
+        if steps < buffer else ""
+
+
+# --- the keys of spec files ------------------------------------------------------------------------
+
+def _not_blank(text: str) -> str:
+    if not text.strip():
+        raise ValueError("a non-empty string")
+    return text
+
+
+def _run_name_part(name: str) -> str:
+    if not VARIANT_NAME.fullmatch(name):
+        raise ValueError("a name of 1-32 letters, digits, '.' or '-', starting with a letter or digit (it becomes "
+                         "part of run folder names)")
+    return name
+
+
+def _robot(name: str, info: ValidationInfo) -> str:
+    """One of the robots; the context keeps it for the joint names below it."""
+    from repro.sim.robots import robot_names
+
+    info.context["robot"] = one_of(name, robot_names(), "robots")
+    return name
+
+
+def _gait(name: str) -> str:
+    from repro.sim.feedforward import gait_names
+
+    return one_of(name, gait_names(), "gaits")
+
+
+def _mix(name: str) -> str:
+    from repro.sim.rewards import mix_names
+
+    return one_of(name, mix_names(), "reward mixes")
+
+
+def _profile(name: str) -> str:
+    return one_of(name, load_profiles(), f"profiles of {PROFILES_FILE.name}")
+
+
+def _joint_or_kind(name: str, info: ValidationInfo) -> str:
+    """A joint kind (hip_roll: every leg's) or a joint name of the spec's robot (repro.sim.env.joint_ratios)."""
+    from repro.sim.env import joint_kind
+    from repro.sim.robots import load_robot
+
+    robot = info.context.get("robot")
+    if robot is None:  # the robot is wrong, and said so
+        return name
+    names = load_robot(robot).joint_names
+    return one_of(name, [*dict.fromkeys(joint_kind(n) for n in names), *names], f"joint kinds and joints of robot '{robot}'")
+
+
+def _some(what: str | Callable[[], str]) -> BeforeValidator:
+    """A list or table with something in it, else 'allowed: `what`'."""
+    def check(value: Any) -> Any:
+        if not value or not isinstance(value, (list, dict)):
+            raise ValueError(what if isinstance(what, str) else what())
+        return value
+    return BeforeValidator(check)
+
+
+def _each_once(why: str) -> AfterValidator:
+    def check(values: list[Any]) -> list[Any]:
+        twice = next((v for i, v in enumerate(values) if v in values[:i]), None)
+        if twice is not None:
+            raise ValueError(f"each value once, not {twice!r} twice ({why})")
+        return values
+    return AfterValidator(check)
+
+
+def _gait_names() -> str:
+    from repro.sim.feedforward import gait_names
+
+    return f"a non-empty list of {', '.join(gait_names())}"
+
+
+Title = Annotated[str, AfterValidator(_not_blank)]
+RunNamePart = Annotated[str, AfterValidator(_run_name_part)]
+Robot = Annotated[str, AfterValidator(_robot)]
+Gait = Annotated[str, AfterValidator(_gait)]
+Mix = Annotated[str, AfterValidator(_mix)]
+KbValue = Annotated[float, Within(*K_B_RANGE)]
+Seeds = Annotated[int, Within(1, MAX_SEEDS)]
+JointRatios = Annotated[dict[Annotated[str, AfterValidator(_joint_or_kind)], KbValue], _some(
+    "a table of joint kind or joint name = ratio, e.g. { hip_roll = 0.15 }")]
+EACH_GIVES_RUNS = "each value gives runs of its own"
+PPO_OVER_DEFAULTS = f"PPO settings over those of {PPO_FILE.name}"
+
+
+class SpecFile(Table):
+    """What every spec has: a title, and the profile it is run under (literal unless it says)."""
+
+    title: Title
+    profile: Annotated[str, AfterValidator(_profile)] | None = None
+
+
+class SpecKind(Table):
+    """A spec's `kind`, which decides the model of the rest."""
+
+    model_config = ConfigDict(extra="ignore")
+    kind: Literal[KINDS] = Field(description=f"one of {', '.join(KINDS)}")
+
+
+class PlotTable(Table):
+    """[plot] of an online spec: its curves' smoothing."""
+
+    smoothing: Annotated[int, Within(1)] | None = None
+
+
+class CurvesPlotTable(PlotTable):
+    """[plot] of a curves spec: what one curve is, and the panels drawn."""
+
+    curve_by: Literal[CURVE_BY] | None = None
+    panels: Annotated[list[Literal[tuple(PLOT_PANELS)]], _some(f"a non-empty list of {', '.join(PLOT_PANELS)}"),
+                      _each_once("each value is one panel")] | None = None
+
+
+class SmokeTable(Table):
+    """[smoke]: the CI-sized version of a curves spec: same grid, fewer steps and seeds, smaller PPO batches."""
+
+    steps: Annotated[int, Within(1)]
+    seeds: Seeds = DEFAULT_SMOKE_SEEDS
+    ppo: PpoOverrides = PpoOverrides()
+
+
+class VariantTable(PpoOverrides):
+    """[variants.NAME]: PPO settings over the spec's [ppo], and the mix or action origin of its runs."""
+
+    reward: Mix | None = None  # a reward mix in place of the spec's (or the gait's)
+    action_origin: Literal[ACTION_ORIGINS] | None = None  # for the spec's IML and IML-RO runs
+
+
+def _gaits_of(robot: str, key: str, gaits: list[str]) -> None:
+    """Each gait's file valid and of `robot`."""
+    from repro.sim.feedforward import gait_names, load_gait
+
+    for gait in gaits:
+        try:
+            gait_robot = load_gait(gait).robot
+        except ReproError as exc:
+            raise ValueError(f"key '{key}' has value {gait!r}, whose gait file is invalid: {exc}") from None
+        if gait_robot != robot:
+            mine = [g for g in gait_names() if g.startswith(f"{robot}_")]
+            raise ValueError(f"key '{key}' has value {gait!r}, a gait of robot '{gait_robot}', but robot = '{robot}'; "
+                             f"allowed for '{robot}': {', '.join(mine) or 'see repro gait list'}")
+
+
+class CurvesSpec(SpecFile):
+    """A spec of kind 'curves': the grid gaits x methods x k_b x variants x seeds of training runs."""
+
+    kind: Literal["curves"]
+    robot: Robot
+    gaits: Annotated[list[Gait], _some(_gait_names), _each_once(EACH_GIVES_RUNS)]
+    methods: Annotated[list[Literal[METHODS]], _some(f"a non-empty list of {', '.join(METHODS)}"),
+                       _each_once(EACH_GIVES_RUNS)]
+    k_b: Annotated[list[KbValue], _some(f"a non-empty list of numbers in [{K_B_RANGE[0]}, {K_B_RANGE[1]}]"),
+                   _each_once(EACH_GIVES_RUNS)] | None = None
+    reward: Mix | None = None  # in place of each gait's
+    steps: Annotated[int, Within(1)]  # at least one PPO update: checked when the full runs expand
+    seeds: Seeds = DEFAULT_SEEDS
+    ppo: PpoOverrides = Field(PpoOverrides(), description=PPO_OVER_DEFAULTS)
+    smoke: SmokeTable = SmokeTable.model_validate(DEFAULT_SMOKE)
+    variants: Annotated[dict[RunNamePart, VariantTable], _some(
+        "one or more tables [variants.NAME] of PPO settings, e.g. [variants.bf16] with matmul_precision = 'bfloat16'")
+    ] = Field({}, description="tables [variants.NAME] of PPO settings")
+    plot: CurvesPlotTable = CurvesPlotTable()
+    observation: Literal[OBSERVATIONS] = "paper"
+    k_b_joints: JointRatios | None = None  # over every INL run's k_b
+
+    def settings(self) -> tuple[dict[str, Any], dict[str, Any], dict[str, tuple[dict[str, Any], dict[str, Any]]]]:
+        """The merged PPO settings: the spec's, its smoke runs', each variant's and its smoke runs'."""
+        ppo = merge_ppo(load_ppo_defaults(), self.ppo)
+        variants = {name: merge_ppo(ppo, table) for name, table in self.variants.items()}
+        return ppo, merge_ppo(ppo, self.smoke.ppo), {
+            name: (settings, merge_ppo(settings, self.smoke.ppo)) for name, settings in variants.items()}
+
+    @model_validator(mode="after")
+    def _across_keys(self) -> "CurvesSpec":
+        _gaits_of(self.robot, "gaits", self.gaits)
+        bounded = [m for m in self.methods if m not in FEEDBACK_ONLY]
+        if self.k_b is None and bounded:  # fine if all its methods ignore it (a = a_fb), as IML and IML-RO do
+            low, high = K_B_RANGE
+            raise ValueError(f"missing required key 'k_b': methods {', '.join(bounded)} bound their feedback by it; "
+                             f"allowed: a non-empty list of numbers in [{low}, {high}] (it may be left out only when "
+                             f"every method is one of {', '.join(FEEDBACK_ONLY)})")
+        if self.plot.curve_by == "variant" and not self.variants:
+            raise ValueError("[plot] key 'curve_by' = 'variant' but the spec has no [variants.NAME] tables; "
+                             f"allowed: {', '.join(a for a in CURVE_BY if a != 'variant')}, or add [variants]")
+        ppo, smoke_ppo, variants = self.settings()
+        _one_update("ppo", ppo)
+        _one_update("smoke.ppo", smoke_ppo)
+        if short := _short_of_one_update("steps", self.smoke.steps, smoke_ppo):
+            raise ValueError(f"[smoke]: {short}")
+        for name, (settings, smoke_settings) in variants.items():  # full steps against them: in expand
+            _one_update(f"variants.{name}", settings)
+            _one_update("smoke.ppo", smoke_settings)
+            if short := _short_of_one_update("steps", self.smoke.steps, smoke_settings):
+                raise ValueError(f"[smoke] with [variants.{name}]: {short}")
+        return self
+
+
+def _listed(value: Any) -> Any:
+    """One figure name, or a non-empty list of them."""
+    names = [value] if isinstance(value, str) else value
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+        raise ValueError("a figure name or a list of figure names")
+    return names
+
+
+class DerivedSpec(SpecFile):
+    """A spec of kind 'adaptation' or 'snapshots': it evaluates the policies its sources train."""
+
+    kind: Literal["adaptation", "snapshots"]
+    source: Annotated[list[str], BeforeValidator(_listed)]
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_plot(cls, raw: Any) -> Any:
+        """[plot]'s keys shape curves: accepted here, they would be silently ignored."""
+        if isinstance(raw, dict) and "plot" in raw:
+            raise ValueError(f"key 'plot' is not allowed in a spec of kind '{raw.get('kind')}' ([plot] with "
+                             f"{', '.join(sorted(CurvesPlotTable.model_fields))} draws 'curves' figures); "
+                             f"allowed keys: {', '.join(sorted(cls.model_fields))}")
+        return raw
+
+
+def _whole_control_steps(least: int) -> AfterValidator:
+    """Seconds that are a whole number (at least `least`) of control steps."""
+    def check(seconds: float) -> float:
+        from repro.sim.robots import CONTROL_DT_S
+
+        count = round(seconds / CONTROL_DT_S)
+        if abs(count * CONTROL_DT_S - seconds) > 1e-9 or count < least:
+            raise ValueError(f"a whole number of {CONTROL_DT_S:g} s control steps{f' (at least {least})' if least else ''}"
+                             ", in seconds")
+        return seconds
+    return AfterValidator(check)
+
+
+Seconds = Annotated[float, Within(0.0, 3600.0), _whole_control_steps(0)]
+Minutes = Annotated[float, Within(1e-3, 24 * 60.0)]
+
+
+class EpisodeTable(Table):
+    """An online run's episode (paper Sec. VI.B: about 5.5 s), in seconds of simulated time: the robot
+    learns for `learn_s`, then walks on the feedforward alone while PPO updates (`update_s`, simulated
+    time, not wall-clock) and for `recover_s` more; `start_s` of feedforward alone come before the first
+    episode (stepping in place)."""
+
+    learn_s: Annotated[float, Within(0.0, 3600.0), _whole_control_steps(2)]
+    update_s: Seconds
+    recover_s: Seconds
+    start_s: Seconds
+
+
+EPISODE_KEYS = tuple(EpisodeTable.model_fields)
+
+
+class TaskTable(Table):
+    """[tasks.NAME] of an online spec: what the robot is rewarded for and which joints learn."""
+
+    reward: Mix
+    k_b: KbValue
+    k_b_joints: JointRatios = {}
+
+
+class OnlineSmokeTable(Table):
+    """[smoke] of an online spec: fewer simulated minutes and seeds."""
+
+    minutes: Minutes
+    seeds: Seeds = DEFAULT_SMOKE_SEEDS
+    ppo: PpoOverrides = PpoOverrides()
+
+
+def _one_episode_per_update(table: str, ppo: dict[str, Any], learn_steps: int) -> None:
+    """One robot, and each PPO update right after the episode it learns from: one rollout = one episode."""
+    if ppo["n_envs"] != 1 or ppo["buffer_size"] != learn_steps:
+        raise ValueError(f"[{table}] n_envs = {ppo['n_envs']}, buffer_size = {ppo['buffer_size']}; allowed for "
+                         f"kind 'online': n_envs = 1 and buffer_size = {learn_steps} (one robot; one update per "
+                         f"episode of learn_s = {learn_steps} control steps)")
+
+
+class OnlineSpec(SpecFile):
+    """A spec of kind 'online' (paper Sec. VI.B): one robot learning on intermittent episodes, never reset."""
+
+    kind: Literal["online"]
+    robot: Robot
+    gait: Gait = Field(description="one gait of the robot: one robot learns")
+    method: Literal[tuple(m for m in METHODS if m not in FEEDBACK_ONLY)]  # between episodes it walks on the feedforward
+    minutes: Minutes
+    episode: EpisodeTable
+    tasks: Annotated[dict[RunNamePart, TaskTable], _some(
+        f"one or more tables [tasks.NAME] with {', '.join(sorted(TaskTable.model_fields))}")]
+    observation: Literal[OBSERVATIONS] = "paper"
+    seeds: Seeds = DEFAULT_SEEDS
+    ppo: PpoOverrides = Field(PpoOverrides(), description=PPO_OVER_DEFAULTS)
+    smoke: OnlineSmokeTable | None = None  # None: the full minutes and one seed
+    plot: PlotTable = PlotTable()
+
+    def episode_steps(self) -> dict[str, int]:
+        """[episode] in control steps (RunConfig.online)."""
+        from repro.sim.robots import CONTROL_DT_S
+
+        return {name: round(getattr(self.episode, key) / CONTROL_DT_S) for key, name in zip(EPISODE_KEYS, EPISODE_STEPS)}
+
+    def settings(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        """The merged PPO settings of the full and the smoke runs."""
+        ppo = merge_ppo(load_ppo_defaults(), self.ppo)
+        return ppo, merge_ppo(ppo, self.smoke.ppo if self.smoke else PpoOverrides())
+
+    @model_validator(mode="after")
+    def _across_keys(self) -> "OnlineSpec":
+        _gaits_of(self.robot, "gait", [self.gait])
+        learn = self.episode_steps()["learn_steps"]
+        for table, settings in zip(("ppo", "smoke.ppo"), self.settings()):
+            _one_update(table, settings)
+            _one_episode_per_update(table, settings, learn)
+        return self
+
+
+SPEC_MODELS: dict[str, type[SpecFile]] = {"curves": CurvesSpec, "adaptation": DerivedSpec, "snapshots": DerivedSpec,
+                                          "online": OnlineSpec}
+
+
+# --- profiles ----------------------------------------------------------------------------------------
+
+class ProfileTable(Table):
+    """One [NAME] table of profiles.toml: the deviations from the paper it makes."""
+
+    description: Text
+    action_origin: Literal[ACTION_ORIGINS] = ACTION_ORIGINS[0]  # for IML and IML-RO
+    rewards: dict[Mix, Mix] = Field({}, description="Table I mix = the mix used in its place")
+
+
+class LiteralProfile(Table):
+    """[literal]: the paper as written, so a description and nothing else."""
+
+    description: Text
+
+
+class ProfilesFile(Table):
+    """repro/data/profiles.toml: the literal profile and any others, each named by its table."""
+
+    model_config = ConfigDict(extra="allow")
+    __pydantic_extra__: dict[RunNamePart, ProfileTable]
+    literal: LiteralProfile = Field(description="the profile that is the paper as written")
 
 
 @dataclass(frozen=True)
@@ -248,28 +641,14 @@ def _is_file(path: Path) -> bool:
         return False
 
 
+
+
 def load_profiles() -> dict[str, Profile]:
-    """repro/data/profiles.toml, validated: each profile's keys, its origin, its mixes."""
-    raw = read_toml(PROFILES_FILE, "profiles file")
-    if LITERAL not in raw:
-        raise ReproError(f"{PROFILES_FILE}: missing the [{LITERAL}] profile (the paper as written)")
-    profiles = {}
-    for name, table in raw.items():
-        where = f"{PROFILES_FILE}: [{name}]"
-        check_keys(where, table, {"description"}, {"action_origin", "rewards"})
-        if not VARIANT_NAME.fullmatch(name):
-            raise ReproError(f"{where}: profile name {name!r}; allowed: 1-32 letters, digits, '.' or '-'")
-        origin = _one_of(where, "action_origin", table.get("action_origin", ACTION_ORIGINS[0]), ACTION_ORIGINS)
-        rewards = table.get("rewards", {})
-        if not isinstance(rewards, dict):
-            raise ReproError(f"{where}: key 'rewards' = {rewards!r}; allowed: a table of Table I mix = mix")
-        for mix, instead in rewards.items():
-            _reward(f"{where}: rewards", mix)
-            _reward(f"{where}: rewards.{mix}", instead)
-        if name == LITERAL and (origin != ACTION_ORIGINS[0] or rewards):
-            raise ReproError(f"{where}: the literal profile is the paper as written; it takes only 'description'")
-        profiles[name] = Profile(name, str(table["description"]), origin, dict(rewards))
-    return profiles
+    """repro/data/profiles.toml, validated: the literal profile first, then the others in file order."""
+    table = load_table(ProfilesFile, PROFILES_FILE, read_toml(PROFILES_FILE, "profiles file"))
+    profiles: dict[str, ProfileTable] = table.model_extra or {}
+    return {LITERAL: Profile(LITERAL, table.literal.description, ACTION_ORIGINS[0], {}),
+            **{name: Profile(name, p.description, p.action_origin, dict(p.rewards)) for name, p in profiles.items()}}
 
 
 def get_profile(name: str) -> Profile:
@@ -286,408 +665,72 @@ def load_spec(figure: str, profile: str | None = None) -> Spec:
     return _load(spec_path(figure), chain=(), profile=profile)
 
 
-def _with_profile(spec: Spec, where: str, raw: dict[str, Any], override: str | None) -> Spec:
-    """The spec under its profile: the literal one unchanged; another as figure FIG_PROFILE."""
-    name = override or raw.get("profile", LITERAL)
-    if not isinstance(name, str):
-        raise ReproError(f"{where}: key 'profile' = {name!r}; allowed: {', '.join(load_profiles())}")
+def _load(path: Path, chain: tuple[Path, ...], profile: str | None = None) -> Spec:
+    """The spec at `path` under `profile` (default its own): the literal one as it is; another as figure FIG_PROFILE."""
+    raw = read_toml(path, "spec")
+    table = load_table(SPEC_MODELS[load_table(SpecKind, path, raw).kind], path, raw)
+    name = profile or table.profile or LITERAL
+    if isinstance(table, CurvesSpec):
+        spec = _curves(path, table)
+    elif isinstance(table, OnlineSpec):
+        spec = _online(path, table)
+    else:
+        assert isinstance(table, DerivedSpec)
+        spec = Spec(figure=path.stem, path=path, title=table.title, kind=table.kind, plot={},
+                    sources=_sources(path, table.source, chain + (path.resolve(),), profile or table.profile))
     if name == LITERAL:
         return spec
-    profile = get_profile(name)
-    return replace(spec, figure=f"{spec.figure}_{name}", title=f"{spec.title} ({name} profile)", profile=profile)
+    return replace(spec, figure=f"{spec.figure}_{name}", title=f"{spec.title} ({name} profile)", profile=get_profile(name))
 
 
-def _load(path: Path, chain: tuple[Path, ...], profile: str | None = None) -> Spec:
-    spec, raw = _load_raw(path, chain, profile)
-    return _with_profile(spec, str(path), raw, profile)
-
-
-def _load_raw(path: Path, chain: tuple[Path, ...], profile: str | None) -> tuple[Spec, dict[str, Any]]:
-    raw = read_toml(path, "spec")
-    where = str(path)
-    if "kind" not in raw:
-        raise ReproError(f"{where}: missing required key 'kind'; allowed: {', '.join(KINDS)}")
-    kind = _one_of(where, "kind", raw["kind"], KINDS)
-    title = raw.get("title")
-    if not isinstance(title, str) or not title.strip():
-        raise ReproError(f"{where}: key 'title' = {title!r}; allowed: a non-empty string")
-    if kind == "online":
-        return _online(path, raw, title), raw
-    if kind != "curves":
-        if "plot" in raw:  # its keys shape curves; accepted here, they would be silently ignored
-            raise ReproError(f"{where}: key 'plot' is not allowed in a spec of kind '{kind}' ([plot] with "
-                             f"{', '.join(sorted(_PLOT_KEYS))} draws 'curves' figures); allowed keys: "
-                             f"{', '.join(sorted(_DERIVED_REQUIRED))}")
-        check_keys(where, raw, _DERIVED_REQUIRED, {"profile"})
-        sources = _sources(where, path, raw["source"], chain + (path.resolve(),), profile or raw.get("profile"))
-        return Spec(figure=path.stem, path=path, title=title, kind=kind, plot={}, sources=sources), raw
-
-    check_keys(where, raw, _CURVES_REQUIRED, _CURVES_OPTIONAL)
-    plot = _plot(where, raw.get("plot", {}))
-    robot = _robot(where, raw["robot"])
-    gaits = _gaits(where, raw["gaits"], robot)
-    reward = _reward(where, raw["reward"]) if "reward" in raw else None
-    methods = _string_list(where, "methods", raw["methods"], METHODS)
-    k_b = _k_b(where, raw["k_b"]) if "k_b" in raw else _no_k_b(where, methods)
-    ppo = merge_ppo(where, "ppo", load_ppo_defaults(), raw.get("ppo", {}))
-    steps = _count(where, "steps", raw["steps"])  # at least one PPO update: checked when the full runs expand
-    seeds = _count(where, "seeds", raw.get("seeds", DEFAULT_SEEDS), MAX_SEEDS)
-    smoke_table = raw.get("smoke", DEFAULT_SMOKE)
-    smoke = _smoke(where, smoke_table, ppo)
-    variants = _variants(where, raw["variants"], ppo, smoke.steps, smoke_table.get("ppo", {})) if "variants" in raw else ()
-    if plot.get("curve_by") == "variant" and not variants:
-        raise ReproError(f"{where}: [plot] key 'curve_by' = 'variant' but the spec has no [variants.NAME] tables; "
-                         f"allowed: {', '.join(a for a in CURVE_BY if a != 'variant')}, or add [variants]")
-    observation = _observation(where, raw.get("observation", "paper"))
-    k_b_joints = _k_b_joints(where, "k_b_joints", raw["k_b_joints"], robot) if "k_b_joints" in raw else None
+def _curves(path: Path, table: CurvesSpec) -> Spec:
+    ppo, smoke_ppo, variants = table.settings()
     return Spec(
-        figure=path.stem, path=path, title=title, kind=kind, plot=plot, robot=robot, gaits=gaits,
-        methods=methods, k_b=k_b, reward=reward, steps=steps, seeds=seeds, ppo=ppo, smoke=smoke, variants=variants,
-        observation=observation, k_b_joints=k_b_joints,
-    ), raw
+        figure=path.stem, path=path, title=table.title, kind="curves", plot=table.plot.model_dump(exclude_unset=True),
+        robot=table.robot, gaits=tuple(table.gaits), methods=tuple(table.methods),
+        k_b=tuple(table.k_b) if table.k_b else (FEEDBACK_ONLY_K_B,), reward=table.reward, steps=table.steps,
+        seeds=table.seeds, ppo=ppo, smoke=Smoke(table.smoke.steps, table.smoke.seeds, smoke_ppo),
+        variants=tuple(Variant(name, *variants[name], v.reward, v.action_origin) for name, v in table.variants.items()),
+        observation=table.observation, k_b_joints=None if table.k_b_joints is None else dict(table.k_b_joints),
+    )
 
 
-def _observation(where: str, value: Any) -> str:
-    return _one_of(where, "observation", value, OBSERVATIONS)
+def _online(path: Path, table: OnlineSpec) -> Spec:
+    episode = table.episode_steps()
+    ppo, smoke_ppo = table.settings()
+    smoke = table.smoke or OnlineSmokeTable(minutes=table.minutes)
+    return Spec(figure=path.stem, path=path, title=table.title, kind="online", plot=table.plot.model_dump(exclude_unset=True),
+                robot=table.robot, gaits=(table.gait,), methods=(table.method,), steps=_online_steps(table.minutes, episode),
+                seeds=table.seeds, ppo=ppo, smoke=Smoke(_online_steps(smoke.minutes, episode), smoke.seeds, smoke_ppo),
+                observation=table.observation, episode=episode,
+                tasks=tuple(Task(name, t.reward, t.k_b, dict(t.k_b_joints)) for name, t in table.tasks.items()))
 
 
-def _k_b_joints(where: str, key: str, value: Any, robot: str) -> dict[str, float]:
-    """{joint kind or joint name: ratio in the k_b range} for the spec's robot (repro.sim.env.joint_ratios)."""
-    from repro.sim.env import joint_kind
-    from repro.sim.robots import load_robot
-
-    names = load_robot(robot).joint_names
-    allowed = [*dict.fromkeys(joint_kind(name) for name in names), *names]
-    if not isinstance(value, dict) or not value:
-        raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: a table of joint kind or joint name = ratio, "
-                         f"e.g. {{ hip_roll = 0.15 }}; names for robot '{robot}': {', '.join(allowed)}")
-    low, high = K_B_RANGE
-    for joint, ratio in value.items():
-        if joint not in allowed:
-            raise ReproError(f"{where}: key '{key}' names '{joint}'{closest(joint, allowed)}, not a joint kind or "
-                             f"joint of robot '{robot}'; allowed: {', '.join(allowed)}")
-        _number(where, f"{key}.{joint}", ratio, low, high)
-    return {joint: float(ratio) for joint, ratio in value.items()}
-
-
-def _online(path: Path, raw: dict[str, Any], title: str) -> Spec:
-    """An online spec (paper Sec. VI.B): one robot learning on intermittent episodes, never reset."""
-    where = str(path)
-    check_keys(where, raw, _ONLINE_REQUIRED, _ONLINE_OPTIONAL)
-    robot = _robot(where, raw["robot"])
-    if not isinstance(raw["gait"], str):
-        raise ReproError(f"{where}: key 'gait' = {raw['gait']!r}; allowed: one gait name of robot '{robot}' (one robot learns)")
-    gait = _gaits(where, [raw["gait"]], robot, key="gait")[0]
-    feedforward = tuple(m for m in METHODS if m not in FEEDBACK_ONLY)
-    method = _one_of(where, "method", raw["method"], feedforward)  # between episodes it walks on the feedforward
-    observation = _observation(where, raw.get("observation", "paper"))
-    episode = _episode(where, raw["episode"])
-    ppo = merge_ppo(where, "ppo", load_ppo_defaults(), raw.get("ppo", {}))
-    _one_episode_per_update(where, "ppo", ppo, episode)
-    tasks_raw = raw["tasks"]
-    if not isinstance(tasks_raw, dict) or not tasks_raw or not all(isinstance(t, dict) for t in tasks_raw.values()):
-        raise ReproError(f"{where}: key 'tasks' = {tasks_raw!r}; allowed: one or more tables [tasks.NAME] with "
-                         f"{', '.join(sorted(_TASK_REQUIRED | _TASK_OPTIONAL))}")
-    tasks = []
-    low, high = K_B_RANGE
-    for name, table in tasks_raw.items():
-        twhere = f"{where}: [tasks.{name}]"
-        if not VARIANT_NAME.fullmatch(name):
-            raise ReproError(f"{twhere} name {name!r}; allowed: 1-32 letters, digits, '.' or '-' "
-                             "(it becomes part of run folder names), starting with a letter or digit")
-        check_keys(twhere, table, _TASK_REQUIRED, _TASK_OPTIONAL)
-        joints = _k_b_joints(twhere, "k_b_joints", table["k_b_joints"], robot) if "k_b_joints" in table else {}
-        tasks.append(Task(name, _reward(twhere, table["reward"]), _number(twhere, "k_b", table["k_b"], low, high), joints))
-    seeds = _count(where, "seeds", raw.get("seeds", DEFAULT_SEEDS), MAX_SEEDS)
-    steps = _online_steps(where, "minutes", raw["minutes"], episode)
-    smoke_raw = raw.get("smoke", {"minutes": raw["minutes"]})
-    if not isinstance(smoke_raw, dict):
-        raise ReproError(f"{where}: key 'smoke' = {smoke_raw!r}; allowed: a table ([smoke] with minutes, seeds, [smoke.ppo])")
-    swhere = f"{where}: [smoke]"
-    check_keys(swhere, smoke_raw, *_ONLINE_SMOKE_KEYS)
-    smoke_ppo = merge_ppo(where, "smoke.ppo", ppo, smoke_raw.get("ppo", {}))
-    _one_episode_per_update(where, "smoke.ppo", smoke_ppo, episode)
-    smoke = Smoke(steps=_online_steps(swhere, "minutes", smoke_raw["minutes"], episode),
-                  seeds=_count(swhere, "seeds", smoke_raw.get("seeds", DEFAULT_SMOKE_SEEDS), MAX_SEEDS), ppo=smoke_ppo)
-    plot = raw.get("plot", {})
-    if not isinstance(plot, dict):
-        raise ReproError(f"{where}: key 'plot' = {plot!r}; allowed: a table ([plot] with smoothing)")
-    check_keys(f"{where}: [plot]", plot, set(), {"smoothing"})
-    if "smoothing" in plot:
-        _count(f"{where}: [plot]", "smoothing", plot["smoothing"])
-    return Spec(figure=path.stem, path=path, title=title, kind="online", plot=dict(plot), robot=robot, gaits=(gait,),
-                methods=(method,), steps=steps, seeds=seeds, ppo=ppo, smoke=smoke, observation=observation,
-                tasks=tuple(tasks), episode=episode)
-
-
-def _episode(where: str, value: Any) -> dict[str, int]:
-    """[episode] in seconds of simulated time -> control steps (RunConfig.online); each a whole number of 10 ms steps."""
-    from repro.sim.robots import CONTROL_DT_S
-
-    ewhere = f"{where}: [episode]"
-    if not isinstance(value, dict):
-        raise ReproError(f"{where}: key 'episode' = {value!r}; allowed: a table ([episode] with {', '.join(EPISODE_KEYS)})")
-    check_keys(ewhere, value, set(EPISODE_KEYS))
-    steps = {}
-    for key, name in zip(EPISODE_KEYS, EPISODE_STEPS):
-        seconds = _number(ewhere, key, value[key], 0.0, 3600.0)
-        count = round(seconds / CONTROL_DT_S)
-        if abs(count * CONTROL_DT_S - seconds) > 1e-9 or (key == "learn_s" and count < 2):
-            raise ReproError(f"{ewhere}: key '{key}' = {value[key]!r}; allowed: a whole number of {CONTROL_DT_S:g} s "
-                             f"control steps{' (at least 2)' if key == 'learn_s' else ''}, in seconds")
-        steps[name] = count
-    return steps
-
-
-def _one_episode_per_update(where: str, table: str, ppo: dict[str, Any], episode: dict[str, int]) -> None:
-    """One robot, and each PPO update right after the episode it learns from: one rollout = one episode."""
-    learn = episode["learn_steps"]
-    if ppo["n_envs"] != 1 or ppo["buffer_size"] != learn:
-        raise ReproError(f"{where}: [{table}] n_envs = {ppo['n_envs']}, buffer_size = {ppo['buffer_size']}; allowed for "
-                         f"kind 'online': n_envs = 1 and buffer_size = {learn} (one robot; one update per episode "
-                         f"of learn_s = {learn} control steps)")
-
-
-def _online_steps(where: str, key: str, value: Any, episode: dict[str, int]) -> int:
+def _online_steps(minutes: float, episode: dict[str, int]) -> int:
     """Simulated minutes -> learning steps of the whole number of episodes closest to them (at least 1)."""
-    minutes = _number(where, key, value, 1e-3, 24 * 60.0)
     from repro.sim.robots import CONTROL_DT_S
 
     episode_s = sum(episode[name] for name in EPISODE_STEPS if name != "start_steps") * CONTROL_DT_S
     return max(1, round(minutes * 60.0 / episode_s)) * episode["learn_steps"]
 
 
-def _variants(where: str, value: Any, ppo: dict[str, Any], smoke_steps: int,
-              smoke_overrides: dict[str, Any]) -> tuple[Variant, ...]:
-    """[variants.NAME] tables: each one's PPO settings over [ppo], and its smoke settings under [smoke.ppo]."""
-    if not isinstance(value, dict) or not value or not all(isinstance(v, dict) for v in value.values()):
-        raise ReproError(f"{where}: key 'variants' = {value!r}; allowed: one or more tables [variants.NAME] "
-                         "of PPO settings, e.g. [variants.bf16] with matmul_precision = 'bfloat16'")
-    variants = []
-    for name, overrides in value.items():
-        table = f"variants.{name}"
-        if not VARIANT_NAME.fullmatch(name):
-            raise ReproError(f"{where}: [{table}] name {name!r}; allowed: 1-32 letters, digits, '.' or '-' "
-                             "(it becomes part of run folder names), starting with a letter or digit")
-        overrides = dict(overrides)
-        reward = _reward(f"{where}: [{table}]", overrides.pop("reward")) if "reward" in overrides else None
-        origin = (_one_of(f"{where}: [{table}]", "action_origin", overrides.pop("action_origin"), ACTION_ORIGINS)
-                  if "action_origin" in overrides else None)
-        variant_ppo = merge_ppo(where, table, ppo, overrides)  # full steps against it: in expand
-        smoke_ppo = merge_ppo(where, "smoke.ppo", variant_ppo, smoke_overrides)
-        _check_steps(f"{where}: [smoke] with [{table}]", "steps", smoke_steps, smoke_ppo)
-        variants.append(Variant(name, variant_ppo, smoke_ppo, reward, origin))
-    return tuple(variants)
-
-
-def _sources(where: str, path: Path, value: Any, chain: tuple[Path, ...], profile: str | None) -> tuple[Spec, ...]:
-    names = [value] if isinstance(value, str) else value
-    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
-        raise ReproError(f"{where}: key 'source' = {value!r}; allowed: a figure name or a list of figure names")
+def _sources(path: Path, names: list[str], chain: tuple[Path, ...], profile: str | None) -> tuple[Spec, ...]:
     sources = []
     for name in names:
         try:
             source_path = spec_path(name, relative_to=path.parent)
         except ReproError as exc:
-            raise ReproError(f"{where}: key 'source' = {name!r}: {exc}") from None
+            raise ReproError(f"{path}: key 'source' = {name!r}: {exc}") from None
         if source_path.resolve() in chain:
-            raise ReproError(f"{where}: key 'source' = {name!r} refers back to this spec (a cycle)")
+            raise ReproError(f"{path}: key 'source' = {name!r} refers back to this spec (a cycle)")
         source = _load(source_path, chain, profile)
         if source.kind != "curves":
             raise ReproError(
-                f"{where}: key 'source' = {name!r} is a '{source.kind}' spec; allowed: specs of kind 'curves' "
+                f"{path}: key 'source' = {name!r} is a '{source.kind}' spec; allowed: specs of kind 'curves' "
                 "(the ones that train policies)"
             )
         sources.append(source)
     return tuple(sources)
-
-
-def _string_list(where: str, key: str, value: Any, allowed: tuple[str, ...] | list[str],
-                 once_because: str = "each value gives runs of its own") -> tuple[str, ...]:
-    if not isinstance(value, list) or not value:
-        raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: a non-empty list of {', '.join(allowed)}")
-    for item in value:
-        if item not in allowed:
-            hint = closest(item, allowed) if isinstance(item, str) else ""
-            raise ReproError(f"{where}: key '{key}' has value {item!r}{hint}; allowed: {', '.join(allowed)}")
-        if value.count(item) > 1:
-            raise ReproError(f"{where}: key '{key}' lists {item!r} twice; {once_because}")
-    return tuple(value)
-
-
-def _one_of(where: str, key: str, value: Any, names: Sequence[str]) -> str:
-    """One of the allowed names (a robot, a reward mix, a curve axis), with the closest one suggested."""
-    if value not in names:
-        hint = closest(value, names) if isinstance(value, str) else ""
-        raise ReproError(f"{where}: key '{key}' = {value!r}{hint}; allowed: {', '.join(names)}")
-    return value
-
-
-def _robot(where: str, value: Any) -> str:
-    from repro.sim.robots import robot_names
-
-    return _one_of(where, "robot", value, robot_names())
-
-
-def _gaits(where: str, value: Any, robot: str, key: str = "gaits") -> tuple[str, ...]:
-    from repro.sim.feedforward import gait_names, load_gait
-
-    gaits = _string_list(where, key, value, gait_names())
-    for gait in gaits:
-        try:
-            gait_robot = load_gait(gait).robot
-        except ReproError as exc:
-            raise ReproError(f"{where}: key '{key}' has value {gait!r}, whose gait file is invalid: {exc}") from None
-        if gait_robot != robot:
-            mine = [g for g in gait_names() if g.startswith(f"{robot}_")]
-            raise ReproError(
-                f"{where}: key '{key}' has value {gait!r}, a gait of robot '{gait_robot}', but robot = '{robot}'; "
-                f"allowed for '{robot}': {', '.join(mine) or 'see repro gait list'}"
-            )
-    return gaits
-
-
-def _reward(where: str, value: Any) -> str:
-    from repro.sim.rewards import mix_names
-
-    return _one_of(where, "reward", value, mix_names())
-
-
-def _k_b(where: str, value: Any) -> tuple[float, ...]:
-    low, high = K_B_RANGE
-    if not isinstance(value, list) or not value:
-        raise ReproError(f"{where}: key 'k_b' = {value!r}; allowed: a non-empty list of numbers in [{low}, {high}]")
-    k_b = tuple(_number(where, "k_b", v, low, high) for v in value)
-    if len(set(k_b)) != len(k_b):
-        raise ReproError(f"{where}: key 'k_b' = {value!r} lists a value twice; each value gives runs of its own")
-    return k_b
-
-
-def _no_k_b(where: str, methods: tuple[str, ...]) -> tuple[float, ...]:
-    """A spec without `k_b`: fine if all its methods ignore it (a = a_fb), as IML and IML-RO do."""
-    bounded = [m for m in methods if m not in FEEDBACK_ONLY]
-    if bounded:
-        low, high = K_B_RANGE
-        raise ReproError(f"{where}: missing required key 'k_b': methods {', '.join(bounded)} bound their feedback by it; "
-                         f"allowed: a non-empty list of numbers in [{low}, {high}] (it may be left out only when "
-                         f"every method is one of {', '.join(FEEDBACK_ONLY)})")
-    return (FEEDBACK_ONLY_K_B,)
-
-
-def _number(where: str, key: str, value: Any, low: float | None, high: float | None) -> float:
-    """expect_number, finite: TOML spells nan and inf, which slip through range checks, and whole
-    numbers of any size, which float() cannot hold."""
-    try:
-        number = expect_number(where, key, value, low, high)
-    except OverflowError:
-        number = math.inf
-    if not math.isfinite(number):
-        span = f"[{'-inf' if low is None else low}, {'inf' if high is None else high}]"
-        raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: a finite number in {span}")
-    return number
-
-
-def _count(where: str, key: str, value: Any, most: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1 or (most is not None and value > most):
-        allowed = f"a whole number in [1, {most}]" if most is not None else "a whole number >= 1"
-        raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: {allowed}")
-    return value
-
-
-def _check_steps(where: str, key: str, steps: int, ppo: dict[str, Any]) -> None:
-    if steps < ppo["buffer_size"]:
-        raise ReproError(
-            f"{where}: key '{key}' = {steps} is less than one PPO update (buffer_size = {ppo['buffer_size']}); "
-            f"allowed: >= {ppo['buffer_size']}"
-        )
-
-
-def _smoke(where: str, value: Any, ppo: dict[str, Any]) -> Smoke:
-    swhere = f"{where}: [smoke]"
-    if not isinstance(value, dict):
-        raise ReproError(f"{where}: key 'smoke' = {value!r}; allowed: a table ([smoke] with steps, seeds, [smoke.ppo])")
-    check_keys(swhere, value, _SMOKE_REQUIRED, _SMOKE_OPTIONAL)
-    smoke_ppo = merge_ppo(where, "smoke.ppo", ppo, value.get("ppo", {}))
-    steps = _count(swhere, "steps", value["steps"])
-    _check_steps(swhere, "steps", steps, smoke_ppo)
-    return Smoke(steps=steps, seeds=_count(swhere, "seeds", value.get("seeds", DEFAULT_SMOKE_SEEDS), MAX_SEEDS),
-                 ppo=smoke_ppo)
-
-
-def _plot(where: str, value: Any) -> dict[str, Any]:
-    if not isinstance(value, dict):
-        raise ReproError(
-            f"{where}: key 'plot' = {value!r}; allowed: a table ([plot] with {', '.join(sorted(_PLOT_KEYS))})"
-        )
-    pwhere = f"{where}: [plot]"
-    check_keys(pwhere, value, set(), _PLOT_KEYS)
-    if "curve_by" in value:
-        _one_of(pwhere, "curve_by", value["curve_by"], CURVE_BY)
-    if "smoothing" in value:
-        _count(pwhere, "smoothing", value["smoothing"])
-    if "panels" in value:
-        _string_list(pwhere, "panels", value["panels"], list(PLOT_PANELS), "each value is one panel")
-    return dict(value)
-
-
-def load_ppo_defaults() -> dict[str, Any]:
-    """repro/data/ppo.toml: the paper's PPO settings plus the ones it leaves out."""
-    return read_toml(PPO_FILE)
-
-
-def merge_ppo(where: str, table: str, base: dict[str, Any], overrides: Any) -> dict[str, Any]:
-    """`base` updated by a spec's [ppo] table; each value must have its default's type and range."""
-    if not isinstance(overrides, dict):
-        raise ReproError(f"{where}: key '{table}' = {overrides!r}; allowed: a table of PPO settings ([{table}])")
-    merged = dict(base)
-    for key, value in overrides.items():
-        if key not in base:
-            raise ReproError(
-                f"{where}: [{table}] unknown key '{key}'{closest(key, base)}; allowed keys (from {PPO_FILE}): "
-                f"{', '.join(sorted(base))}"
-            )
-        merged[key] = _ppo_value(f"{where}: [{table}]", key, value, base[key])
-    if merged["batch_size"] > merged["buffer_size"]:
-        raise ReproError(
-            f"{where}: [{table}] batch_size = {merged['batch_size']} exceeds buffer_size = {merged['buffer_size']}; "
-            "allowed: batch_size <= buffer_size (a minibatch is part of one update's samples)"
-        )
-    if merged["buffer_size"] % merged["n_envs"]:
-        raise ReproError(
-            f"{where}: [{table}] buffer_size = {merged['buffer_size']} is not a multiple of n_envs = {merged['n_envs']}; "
-            "allowed: buffer_size = n_steps * n_envs"
-        )
-    return merged
-
-
-def _ppo_value(where: str, key: str, value: Any, default: Any) -> Any:
-    """`value` checked against its default's type, PPO_CHOICES and _PPO_RANGES."""
-    choices = PPO_CHOICES.get(key)
-    if choices is not None and (type(value) is not type(default) or value not in choices):
-        shown = [str(c).lower() if isinstance(c, bool) else str(c) for c in choices]
-        hint = closest(value, shown) if isinstance(value, str) else ""
-        raise ReproError(f"{where}: key '{key}' = {value!r}{hint}; allowed: {', '.join(shown)}")
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: true or false")
-        return value
-    if isinstance(default, (int, float)):
-        low, high = _PPO_RANGES.get(key, (None, None))
-        number = _number(where, key, value, low, high)
-        if isinstance(default, int):
-            if not isinstance(value, int):
-                raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: a whole number")
-            return value
-        return number
-    if isinstance(default, str):
-        if not isinstance(value, str):
-            raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: a string")
-        return value
-    if not isinstance(value, list) or not value or not all(
-        isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value
-    ):
-        raise ReproError(f"{where}: key '{key}' = {value!r}; allowed: a non-empty list of layer widths (whole numbers > 0)")
-    return list(value)
 
 
 def run_name(method: str, k_b: float, gait: str, seed: int, smoke: bool, variant: str = "") -> str:
@@ -701,9 +744,9 @@ def _check_full_steps(spec: Spec) -> None:
     """Full-length runs of fewer steps than one PPO update are refused when they are asked for, not
     when the spec loads: a quick spec's `--smoke` runs train whatever its `steps`."""
     assert spec.ppo is not None
-    _check_steps(str(spec.path), "steps", spec.steps, spec.ppo)
-    for variant in spec.variants:
-        _check_steps(f"{spec.path}: [variants.{variant.name}]", "steps", spec.steps, variant.ppo)
+    for where, ppo in ((str(spec.path), spec.ppo), *((f"{spec.path}: [variants.{v.name}]", v.ppo) for v in spec.variants)):
+        if short := _short_of_one_update("steps", spec.steps, ppo):
+            raise ReproError(f"{where}: {short}")
 
 
 def expand(spec: Spec, smoke: bool = False, seeds: int | None = None) -> list[RunConfig]:
