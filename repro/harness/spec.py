@@ -194,6 +194,7 @@ def _some(what: str | Callable[[], str]) -> BeforeValidator:
 
 
 def _each_once(why: str) -> AfterValidator:
+    """A list with no value twice (`why` says why)."""
     def check(values: list[Any]) -> list[Any]:
         twice = next((v for i, v in enumerate(values) if v in values[:i]), None)
         if twice is not None:
@@ -639,8 +640,6 @@ def _is_file(path: Path) -> bool:
         return path.is_file()
     except OSError:
         return False
-
-
 
 
 def load_profiles() -> dict[str, Profile]:
