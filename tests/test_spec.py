@@ -119,11 +119,11 @@ BAD = {
 
 
 @pytest.mark.parametrize("case", sorted(BAD))
-def test_bad_spec_exits_2_with_a_message_naming_file_key_value_allowed(case: str, tmp_path: Path, repro) -> None:
+def test_bad_spec_exits_2_with_a_message_naming_file_key_value_allowed(case: str, tmp_path: Path, repro_main) -> None:
     (old, new), expected = BAD[case]
     assert old in GOOD
     path = write(tmp_path, GOOD.replace(old, new, 1))
-    result = repro("run", str(path), "--smoke", results=tmp_path / "results")
+    result = repro_main("run", str(path), "--smoke")
     assert result.returncode == 2, result.stderr
     assert "Traceback" not in result.stderr
     message = result.stderr.strip()
@@ -139,8 +139,8 @@ def test_good_spec_is_accepted(tmp_path: Path) -> None:
     assert spec.figure == "myfig" and spec.ppo["learning_rate"] == 1e-4
 
 
-def test_unknown_figure_suggests_the_closest(repro, tmp_path: Path) -> None:
-    result = repro("run", "fig55", results=tmp_path / "results")
+def test_unknown_figure_suggests_the_closest(repro_main) -> None:
+    result = repro_main("run", "fig55")
     assert result.returncode == 2
     assert "unknown figure 'fig55'" in result.stderr and "did you mean 'fig5'" in result.stderr
 
