@@ -308,3 +308,87 @@ def test_the_papers_gains_chatter_on_the_light_biped_at_the_bipeds_physics_step(
     assert run["lambda_min"] == pytest.approx(LIGHT_SCALE * 0.0943, rel=0.02)
     assert run["lambda_min"] < 0.3 * _stable_inertia(at_1ms)
     assert run["excess_deg"] > 5.0 and run["max_torque"] == light.torque_limit_nm, run
+
+
+# --- torsion_biped (the yaw drift; docs/robots.md) ------------------------------------------------
+# The biped with torsional friction at its soles: spinning friction 0.05 m on each foot (URDF) and
+# Bullet's friction cone on (its table), without which Bullet ignores spinning friction.
+
+from repro.analysis.evaluate import evaluate  # noqa: E402
+
+SPINNING_FRICTION_M = 0.05
+YAW_TORQUE_NM = 76.0  # on the standing pelvis: between what the biped's soles hold and what torsion_biped's hold
+
+
+def test_the_torsion_urdf_is_the_bipeds_with_spinning_friction_at_the_soles() -> None:
+    biped = ET.parse(URDF_DIR / "ranger_max.urdf").getroot()
+    torsion = ET.parse(URDF_DIR / "torsion_biped.urdf").getroot()
+    added = {link.get("name"): float(link.find("contact/spinning_friction").get("value"))
+             for link in torsion.iter("link") if link.find("contact/spinning_friction") is not None}
+    assert added == {foot: SPINNING_FRICTION_M for foot in FEET}
+    for link in torsion.iter("link"):
+        contact = link.find("contact")
+        if contact is not None and contact.find("spinning_friction") is not None:
+            contact.remove(contact.find("spinning_friction"))
+    assert _differences(biped, torsion) == [("/robot[ranger_max]", "name", "ranger_max", "ranger_max_torsion_feet")]
+
+
+def test_the_torsion_table_is_the_bipeds_with_the_friction_cone() -> None:
+    robots = paths.DATA_DIR / "robots"
+    biped, torsion = _toml(robots / "biped.toml"), _toml(robots / "torsion_biped.toml")
+    assert set(torsion) == set(biped) | {"cone_friction"} and "cone_friction" not in biped
+    assert {key for key in biped if biped[key] != torsion[key]} == {"name", "description", "urdf"}
+    assert (torsion["name"], torsion["urdf"], torsion["cone_friction"]) == ("torsion_biped", "torsion_biped.urdf", True)
+    assert load_robot("biped").cone_friction is False  # the default: Bullet's friction pyramid, as before
+
+
+@pytest.mark.parametrize("gait", ["stand", "stepping", "walk"])
+def test_each_torsion_biped_gait_is_the_bipeds_on_the_other_robot(gait: str) -> None:
+    gaits = paths.DATA_DIR / "gaits"
+    biped, torsion = _toml(gaits / f"biped_{gait}.toml"), _toml(gaits / f"torsion_biped_{gait}.toml")
+    assert (torsion["name"], torsion["robot"]) == (f"torsion_biped_{gait}", "torsion_biped")
+    assert {k: v for k, v in torsion.items() if k not in ("name", "robot")} == \
+        {k: v for k, v in biped.items() if k not in ("name", "robot")}
+
+
+def _yaw_after_torque(robot: Robot, torque_nm: float, seconds: float = 0.5) -> float:
+    """Body yaw (deg) after a constant torque about z on the pelvis of the robot standing on its zero
+    pose, the PD holding the joints as Simulation.step does."""
+    sim = Simulation(robot)
+    c, kp, kd, limit = sim.client, robot.kp_nm_per_rad, robot.kd_nms_per_rad, robot.torque_limit_nm
+    try:
+        for _ in range(int(round(seconds / robot.physics_dt_s))):
+            states = p.getJointStates(sim.robot_id, sim.joint_ids, physicsClientId=c)
+            torque = [min(max(-kp * s[0] - kd * s[1], -limit), limit) for s in states]
+            p.setJointMotorControlArray(sim.robot_id, sim.joint_ids, p.TORQUE_CONTROL, forces=torque, physicsClientId=c)
+            p.applyExternalTorque(sim.robot_id, -1, [0.0, 0.0, torque_nm], p.WORLD_FRAME, physicsClientId=c)
+            p.stepSimulation(physicsClientId=c)
+        quat = p.getBasePositionAndOrientation(sim.robot_id, physicsClientId=c)[1]
+        return float(np.degrees(p.getEulerFromQuaternion(quat)[2]))
+    finally:
+        sim.close()
+
+
+def test_spinning_friction_in_the_cone_holds_a_yaw_torque_that_turns_the_biped() -> None:
+    """76 N m for 0.5 s turns the standing biped on the ground (measured 85.6 deg); torsion_biped
+    holds it (1.1 deg: 0.05 m x 514 N adds about 26 N m of torsion). Without the cone its spinning
+    friction does nothing (the biped's 85.6 exactly), and the cone alone turns it more (115 deg)."""
+    biped, torsion = load_robot("biped"), load_robot("torsion_biped")
+    biped_yaw = _yaw_after_torque(biped, YAW_TORQUE_NM)
+    assert abs(biped_yaw) > 45.0, biped_yaw
+    assert abs(_yaw_after_torque(torsion, YAW_TORQUE_NM)) < 2.0
+    assert _yaw_after_torque(dataclasses.replace(torsion, cone_friction=False), YAW_TORQUE_NM) == biped_yaw
+    assert abs(_yaw_after_torque(dataclasses.replace(biped, cone_friction=True), YAW_TORQUE_NM)) > abs(biped_yaw)
+
+
+@pytest.mark.parametrize("gait", ["stand", "stepping"])
+def test_the_untrained_policy_does_not_turn_torsion_biped_and_falls_no_sooner(gait: str) -> None:
+    """`repro evaluate GAIT --noise --episodes 3` (INL, k_b 0.5, std 0.2): exploration turns the
+    biped on the ground (end yaw stand 16.3, 23.5, -4.8 deg; stepping -4.7, 7.2, 6.6) but not
+    torsion_biped (stand 5.6, -0.9, 0.5; stepping 0.9, -0.6, 1.4), whose episodes are no shorter
+    on average (stand 541, 521, 682 vs 562, 352, 125; stepping 118, 184, 565 vs 215, 95, 342)."""
+    biped, torsion = (evaluate(f"{robot}_{gait}", episodes=3, noise=True) for robot in ("biped", "torsion_biped"))
+    assert max(abs(e.end_yaw_deg[0]) for e in biped) > 6.5
+    for episode in torsion:
+        assert abs(episode.end_yaw_deg[0]) < 6.0 and abs(episode.end_yaw_deg[1]) < 6.0, episode
+    assert np.mean([e.length for e in torsion]) >= np.mean([e.length for e in biped])

@@ -47,7 +47,7 @@ class Simulation:
             fixedTimeStep=robot.physics_dt_s,
             numSubSteps=0,
             deterministicOverlappingPairs=1,  # makes restoreState bit-exact (without it resets differ by 1e-6..1e-4)
-            enableConeFriction=0,
+            enableConeFriction=int(robot.cone_friction),  # Bullet solves spinning friction only inside the cone
             physicsClientId=c,
         )
         p.setGravity(0, 0, -GRAVITY_M_S2, physicsClientId=c)

@@ -44,6 +44,7 @@ class Robot:
     hung_base_height_m: float
     physics_dt_s: float
     foot_lateral_friction: float
+    cone_friction: bool
     feet: tuple[str, ...]
     joint_names: tuple[str, ...]
     urdf_joints: tuple[str, ...]
@@ -132,6 +133,8 @@ class RobotFile(DataFile):
     hung_base_height_m: NonNegative
     physics_dt_s: Annotated[float, Field(ge=1e-5, le=CONTROL_DT_S, allow_inf_nan=False), AfterValidator(_divides_control_step)]
     foot_lateral_friction: NonNegative = 1.0
+    cone_friction: bool = Field(False, description="Bullet's friction cone instead of its default pyramid; "
+                                "only with it does Bullet apply a URDF's spinning (torsional) friction")
     feet: Names = Field(description="the URDF links that touch the ground, each once")
     joints: Annotated[list[JointTable], Field(min_length=1, description="one table per joint, in action order")]
     sync_pairs: list[Annotated[list[JointOfThisRobot], Field(min_length=2, max_length=2)]] = Field(
