@@ -274,8 +274,8 @@ def test_a_foot_the_urdf_lacks_is_named_with_the_links_it_has(data_copy) -> None
     ],
     ids=["not UTF-8", "a directory", "name too long", "source name too long"],
 )
-def test_unreadable_specs_and_impossible_names_exit_2(make, expected: list[str], tmp_path: Path, repro) -> None:
-    result = repro("run", make(tmp_path), "--smoke")
+def test_unreadable_specs_and_impossible_names_exit_2(make, expected: list[str], tmp_path: Path, repro_main) -> None:
+    result = repro_main("run", make(tmp_path), "--smoke")
     assert result.returncode == 2 and "Traceback" not in result.stderr
     message = result.stderr.strip()
     assert "\n" not in message
@@ -295,8 +295,8 @@ def test_unreadable_specs_and_impossible_names_exit_2(make, expected: list[str],
         (["render", "biped_wakl"], "unknown gait 'biped_wakl' (did you mean 'biped_walk'?)"),
     ],
 )
-def test_cli_misuse_exits_2_with_one_line(args: list[str], message: str, repro) -> None:
-    result = repro(*args)
+def test_cli_misuse_exits_2_with_one_line(args: list[str], message: str, repro_main) -> None:
+    result = repro_main(*args)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     lines = [line for line in result.stderr.splitlines() if not line.startswith("pybullet build time")]
     assert len(lines) == 1 and message in lines[0]
