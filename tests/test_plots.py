@@ -127,6 +127,17 @@ def test_seed_mean_of_seeds_logged_on_different_steps() -> None:
     assert band[0] == pytest.approx(expected) and band[1] == pytest.approx(expected)
 
 
+def test_a_long_title_is_wrapped_inside_the_figure() -> None:
+    spec = load_spec(str(ROOT / "experiments" / "studies" / "confirm_narrow_biped_stepping_no_yaw.toml"))
+    assert len(spec.title) > plots.TITLE_WIDTH
+    fig = plots.curves_figure(spec, plots.load_curves(spec, smoke=False))
+    renderer = fig.canvas.get_renderer()
+    title = fig.axes[0].title
+    box = title.get_window_extent(renderer)
+    assert title.get_text().replace("\n", " ") == spec.title
+    assert 0 <= box.x0 and box.x1 <= fig.bbox.x1, "the whole title is on the figure"
+
+
 def test_one_smoke_seed_is_labelled_shortened_and_has_no_ci(capsys: pytest.CaptureFixture) -> None:
     spec = load_spec("fig5")
     write_figure("fig5", lambda c: [10.0, 20.0], smoke=True, skip=lambda c: c.method == "IML")

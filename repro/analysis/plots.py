@@ -13,6 +13,7 @@ means with bootstrap CIs (online_stats). Runs that are missing, partial or corru
 
 import csv
 import math
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -381,8 +382,12 @@ def _footer(smoke: bool, seeds: str, steps: str, commits: tuple[str, ...], missi
     return "\n".join(lines)
 
 
+TITLE_WIDTH = 95  # characters of a suptitle line that fit the figure's width at its font size
+
+
 def _title(spec: Spec, smoke: bool) -> str:
-    return f"{spec.title}\n{SMOKE_LABEL}" if smoke else spec.title
+    title = textwrap.fill(spec.title, TITLE_WIDTH)  # a study's long title would run off the figure
+    return f"{title}\n{SMOKE_LABEL}" if smoke else title
 
 
 def _save(fig: Any, figure: str, smoke: bool, missing: tuple[str, ...]) -> list[Path]:
