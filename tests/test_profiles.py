@@ -50,6 +50,16 @@ def test_a_profile_changes_only_what_it_declares_and_shares_the_rest_by_key(tria
     assert {c.reward for c in walks if c.gait == "biped_jump"} == {"jump"}
 
 
+def test_a_profile_runs_the_gait_it_declares_in_place_of_the_papers_on_that_gaits_robot(trial_profile: Path) -> None:
+    trial_profile.write_text(TRIAL + '[trial.gaits]\nbiped_stepping = "narrow_biped_stepping"\n')
+    literal, trial = expand(load_spec("fig7")), expand(load_spec("fig7", "trial"))
+    assert {(c.robot, c.gait) for c in literal} == {("biped", "biped_stepping")}
+    assert {(c.robot, c.gait) for c in trial} == {("narrow_biped", "narrow_biped_stepping")}
+    assert [c.name for c in trial] == [c.name.replace("_biped_", "_narrow_biped_") for c in literal]
+    assert {c.reward for c in trial} == {"stepping"}, "the mapped gait's own mix, which [trial.rewards] leaves as it is"
+    assert {c.robot for c in expand(load_spec("fig8", "trial"))} == {"biped"}, "gaits it does not name stay"
+
+
 def test_a_spec_may_name_its_profile_and_the_command_line_overrides_it(trial_profile: Path, tmp_path: Path) -> None:
     path = tmp_path / "mine.toml"
     path.write_text('profile = "trial"\n' + (spec_module.paths.EXPERIMENTS_DIR / "fig5.toml").read_text())
@@ -61,6 +71,8 @@ def test_a_spec_may_name_its_profile_and_the_command_line_overrides_it(trial_pro
     ('[trial]\ndescription = "x"\naction_origin = "crouch"\n', "key 'action_origin' = 'crouch'; allowed: range_middle, reset_pose"),
     ('[trial]\ndescription = "x"\n[trial.rewards]\nwalk = "walkk"\n', r"key 'rewards.walk' = 'walkk' \(did you mean 'walk'\?\)"),
     ('[trial]\ndescription = "x"\nk_b = 0.3\n', "unknown key 'k_b'"),
+    ('[trial]\ndescription = "x"\n[trial.gaits]\nbiped_stepping = "narow_biped_stepping"\n',
+     r"key 'gaits.biped_stepping' = 'narow_biped_stepping' \(did you mean 'narrow_biped_stepping'\?\)"),
 ])
 def test_a_bad_profile_names_the_file_the_profile_and_the_key(table: str, message: str, trial_profile: Path) -> None:
     trial_profile.write_text('[literal]\ndescription = "the paper"\n' + table)

@@ -465,6 +465,7 @@ class ProfileTable(Table):
     description: Text
     action_origin: Literal[ACTION_ORIGINS] = ACTION_ORIGINS[0]  # for IML and IML-RO
     rewards: dict[Mix, Mix] = Field({}, description="Table I mix = the mix used in its place")
+    gaits: dict[Gait, Gait] = Field({}, description="a paper gait = the gait run in its place (its robot with it)")
 
 
 class LiteralProfile(Table):
@@ -573,9 +574,13 @@ class Profile:
     description: str
     action_origin: str  # for IML and IML-RO
     rewards: dict[str, str]  # Table I mix -> the mix used in its place
+    gaits: dict[str, str] = field(default_factory=dict)  # a paper gait -> the gait (and so the robot) run instead
 
     def reward(self, mix: str) -> str:
         return self.rewards.get(mix, mix)
+
+    def gait(self, name: str) -> str:
+        return self.gaits.get(name, name)
 
 
 @dataclass(frozen=True)
@@ -647,7 +652,8 @@ def load_profiles() -> dict[str, Profile]:
     table = load_table(ProfilesFile, PROFILES_FILE, read_toml(PROFILES_FILE, "profiles file"))
     profiles: dict[str, ProfileTable] = table.model_extra or {}
     return {LITERAL: Profile(LITERAL, table.literal.description, ACTION_ORIGINS[0], {}),
-            **{name: Profile(name, p.description, p.action_origin, dict(p.rewards)) for name, p in profiles.items()}}
+            **{name: Profile(name, p.description, p.action_origin, dict(p.rewards), dict(p.gaits))
+               for name, p in profiles.items()}}
 
 
 def get_profile(name: str) -> Profile:
@@ -771,8 +777,9 @@ def expand(spec: Spec, smoke: bool = False, seeds: int | None = None) -> list[Ru
 
     runs = []
     profile = spec.profile or Profile(LITERAL, "", ACTION_ORIGINS[0], {})
-    for gait in spec.gaits:
-        reward = profile.reward(spec.reward or load_gait(gait).reward)
+    for gait in map(profile.gait, spec.gaits):
+        declared = load_gait(gait)
+        robot, reward = declared.robot, profile.reward(spec.reward or declared.reward)
         for method in spec.methods:
             for k_b in (FEEDBACK_ONLY_K_B,) if method in FEEDBACK_ONLY else spec.k_b:
                 for variant in variants:
@@ -783,7 +790,7 @@ def expand(spec: Spec, smoke: bool = False, seeds: int | None = None) -> list[Ru
                         runs.append(
                             RunConfig(
                                 figure=spec.figure, name=run_name(method, k_b, gait, seed, smoke, variant.name),
-                                robot=spec.robot, gait=gait, method=method, k_b=k_b, reward=variant.reward or reward,
+                                robot=robot, gait=gait, method=method, k_b=k_b, reward=variant.reward or reward,
                                 steps=steps, seed=seed, ppo=dict(ppo), smoke=smoke, checkpoint_every=checkpoint_every,
                                 variant=variant.name, action_origin=origin, profile=profile.name,
                                 observation=spec.observation,
