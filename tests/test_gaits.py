@@ -62,6 +62,9 @@ PATTERNS = {
     "torsion_biped_stand": Pattern(still=True),
     "torsion_biped_stepping": _BIPED_ALTERNATE,
     "torsion_biped_walk": _BIPED_ALTERNATE,
+    "narrow_torsion_biped_stand": Pattern(still=True),
+    "narrow_torsion_biped_stepping": _BIPED_ALTERNATE,
+    "narrow_torsion_biped_walk": _BIPED_ALTERNATE,
 }
 # Table I of the paper: the default reward of each gait.
 TABLE_I_REWARD = {
@@ -71,6 +74,7 @@ TABLE_I_REWARD = {
     "narrow_biped_walk": "walk", "narrow_biped_stepping": "stepping",
     "round_biped_walk": "walk", "round_biped_stepping": "stepping", "light_biped_walk": "walk", "light_biped_stepping": "stepping",
     "torsion_biped_walk": "walk", "torsion_biped_stepping": "stepping",
+    "narrow_torsion_biped_walk": "walk", "narrow_torsion_biped_stepping": "stepping",
 }
 LIFT_TOLERANCE = 0.2  # relative, with a floor of 0.5 cm
 

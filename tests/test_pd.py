@@ -21,6 +21,7 @@ AMPLITUDE_DEG["narrow_biped"] = AMPLITUDE_DEG["biped"]  # the same legs; only th
 AMPLITUDE_DEG["round_biped"] = AMPLITUDE_DEG["biped"]  # the same legs; only the soles are rounded
 AMPLITUDE_DEG["light_biped"] = AMPLITUDE_DEG["biped"]  # the same legs, 0.15x mass and inertia
 AMPLITUDE_DEG["torsion_biped"] = AMPLITUDE_DEG["biped"]  # the same legs; only the sole friction differs
+AMPLITUDE_DEG["narrow_torsion_biped"] = AMPLITUDE_DEG["biped"]  # the same legs; narrower soles that grip in torsion
 SECONDS = 2.0
 MAX_EXCESS_DEG = 0.3  # RMS error above the ideal-PD floor (measured: A1 0.05, biped 0.05 deg)
 MAX_NOISE_RAD_S = 0.05

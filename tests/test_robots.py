@@ -320,33 +320,46 @@ SPINNING_FRICTION_M = 0.05
 YAW_TORQUE_NM = 76.0  # on the standing pelvis: between what the biped's soles hold and what torsion_biped's hold
 
 
-def test_the_torsion_urdf_is_the_bipeds_with_spinning_friction_at_the_soles() -> None:
-    biped = ET.parse(URDF_DIR / "ranger_max.urdf").getroot()
-    torsion = ET.parse(URDF_DIR / "torsion_biped.urdf").getroot()
-    added = {link.get("name"): float(link.find("contact/spinning_friction").get("value"))
-             for link in torsion.iter("link") if link.find("contact/spinning_friction") is not None}
-    assert added == {foot: SPINNING_FRICTION_M for foot in FEET}
-    for link in torsion.iter("link"):
+def _without_spinning_friction(urdf: str) -> tuple[ET.Element, dict[str, float]]:
+    """The URDF's tree with its spinning_friction elements taken out, and what they were per link."""
+    root = ET.parse(URDF_DIR / urdf).getroot()
+    taken = {}
+    for link in root.iter("link"):
         contact = link.find("contact")
         if contact is not None and contact.find("spinning_friction") is not None:
+            taken[link.get("name")] = float(contact.find("spinning_friction").get("value"))
             contact.remove(contact.find("spinning_friction"))
-    assert _differences(biped, torsion) == [("/robot[ranger_max]", "name", "ranger_max", "ranger_max_torsion_feet")]
+    return root, taken
 
 
-def test_the_torsion_table_is_the_bipeds_with_the_friction_cone() -> None:
+@pytest.mark.parametrize("base, urdf, name", [
+    ("ranger_max.urdf", "torsion_biped.urdf", "ranger_max_torsion_feet"),
+    ("ranger_max_narrow_feet.urdf", "narrow_torsion_biped.urdf", "ranger_max_narrow_torsion_feet"),
+])
+def test_a_torsion_urdf_is_its_base_with_spinning_friction_at_the_soles(base: str, urdf: str, name: str) -> None:
+    base_root = ET.parse(URDF_DIR / base).getroot()
+    torsion, taken = _without_spinning_friction(urdf)
+    assert taken == {foot: SPINNING_FRICTION_M for foot in FEET}
+    base_name = base_root.get("name")
+    assert _differences(base_root, torsion) == [(f"/robot[{base_name}]", "name", base_name, name)]
+
+
+@pytest.mark.parametrize("base, robot", [("biped", "torsion_biped"), ("narrow_biped", "narrow_torsion_biped")])
+def test_a_torsion_table_is_its_bases_with_the_friction_cone(base: str, robot: str) -> None:
     robots = paths.DATA_DIR / "robots"
-    biped, torsion = _toml(robots / "biped.toml"), _toml(robots / "torsion_biped.toml")
-    assert set(torsion) == set(biped) | {"cone_friction"} and "cone_friction" not in biped
-    assert {key for key in biped if biped[key] != torsion[key]} == {"name", "description", "urdf"}
-    assert (torsion["name"], torsion["urdf"], torsion["cone_friction"]) == ("torsion_biped", "torsion_biped.urdf", True)
-    assert load_robot("biped").cone_friction is False  # the default: Bullet's friction pyramid, as before
+    wide, torsion = _toml(robots / f"{base}.toml"), _toml(robots / f"{robot}.toml")
+    assert set(torsion) == set(wide) | {"cone_friction"} and "cone_friction" not in wide
+    assert {key for key in wide if wide[key] != torsion[key]} == {"name", "description", "urdf"}
+    assert (torsion["name"], torsion["urdf"], torsion["cone_friction"]) == (robot, f"{robot}.urdf", True)
+    assert load_robot(base).cone_friction is False  # the default: Bullet's friction pyramid, as before
 
 
+@pytest.mark.parametrize("robot", ["torsion_biped", "narrow_torsion_biped"])
 @pytest.mark.parametrize("gait", ["stand", "stepping", "walk"])
-def test_each_torsion_biped_gait_is_the_bipeds_on_the_other_robot(gait: str) -> None:
+def test_each_torsion_gait_is_the_bipeds_on_the_other_robot(robot: str, gait: str) -> None:
     gaits = paths.DATA_DIR / "gaits"
-    biped, torsion = _toml(gaits / f"biped_{gait}.toml"), _toml(gaits / f"torsion_biped_{gait}.toml")
-    assert (torsion["name"], torsion["robot"]) == (f"torsion_biped_{gait}", "torsion_biped")
+    biped, torsion = _toml(gaits / f"biped_{gait}.toml"), _toml(gaits / f"{robot}_{gait}.toml")
+    assert (torsion["name"], torsion["robot"]) == (f"{robot}_{gait}", robot)
     assert {k: v for k, v in torsion.items() if k not in ("name", "robot")} == \
         {k: v for k, v in biped.items() if k not in ("name", "robot")}
 
@@ -392,3 +405,15 @@ def test_the_untrained_policy_does_not_turn_torsion_biped_and_falls_no_sooner(ga
     for episode in torsion:
         assert abs(episode.end_yaw_deg[0]) < 6.0 and abs(episode.end_yaw_deg[1]) < 6.0, episode
     assert np.mean([e.length for e in torsion]) >= np.mean([e.length for e in biped])
+
+
+def test_on_narrow_torsion_soles_the_stepping_feedforward_falls_and_exploration_does_not_turn_the_robot() -> None:
+    """The two variants' effects add up: the feedforward alone falls by roll as on the narrow soles
+    (both at step 131), and the untrained policy's exploration turns narrow_biped on the ground
+    (end yaw 11.3, 17.7, -9.1 deg) but not narrow_torsion_biped (2.9, 0.0, -0.8)."""
+    for robot in ("narrow_biped", "narrow_torsion_biped"):
+        (alone,) = evaluate(f"{robot}_stepping")
+        assert alone.length == 131, (robot, alone)
+    narrow, both = (evaluate(f"{robot}_stepping", episodes=3, noise=True) for robot in ("narrow_biped", "narrow_torsion_biped"))
+    assert max(abs(e.end_yaw_deg[0]) for e in narrow) > 9.0
+    assert max(abs(e.end_yaw_deg[0]) for e in both) < 4.0, both
