@@ -62,6 +62,10 @@ PATTERNS = {
     "torsion_biped_stand": Pattern(still=True),
     "torsion_biped_stepping": _BIPED_ALTERNATE,
     "torsion_biped_walk": _BIPED_ALTERNATE,
+    "torsion_biped_level_walk": _BIPED_ALTERNATE,
+    "torsion_biped_march_walk": _BIPED_ALTERNATE,
+    "torsion_biped_jump": Pattern(together=(("L_foot", "R_foot"),)),
+    "torsion_biped_hop": Pattern(held_above_cm=(("L_foot", 8.0),), cycles=("R_foot",)),
     "narrow_torsion_biped_stand": Pattern(still=True),
     "narrow_torsion_biped_stepping": _BIPED_ALTERNATE,
     "narrow_torsion_biped_walk": _BIPED_ALTERNATE,
@@ -73,7 +77,8 @@ TABLE_I_REWARD = {
     "a1_stepping": "stepping", "biped_stepping": "stepping",
     "narrow_biped_walk": "walk", "narrow_biped_stepping": "stepping",
     "round_biped_walk": "walk", "round_biped_stepping": "stepping", "light_biped_walk": "walk", "light_biped_stepping": "stepping",
-    "torsion_biped_walk": "walk", "torsion_biped_stepping": "stepping",
+    "torsion_biped_walk": "walk", "torsion_biped_stepping": "stepping", "torsion_biped_level_walk": "walk",
+    "torsion_biped_march_walk": "walk", "torsion_biped_hop": "hop_pronk", "torsion_biped_jump": "jump",
     "narrow_torsion_biped_walk": "walk", "narrow_torsion_biped_stepping": "stepping",
 }
 LIFT_TOLERANCE = 0.2  # relative, with a floor of 0.5 cm

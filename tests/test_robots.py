@@ -354,8 +354,10 @@ def test_a_torsion_table_is_its_bases_with_the_friction_cone(base: str, robot: s
     assert load_robot(base).cone_friction is False  # the default: Bullet's friction pyramid, as before
 
 
-@pytest.mark.parametrize("robot", ["torsion_biped", "narrow_torsion_biped"])
-@pytest.mark.parametrize("gait", ["stand", "stepping", "walk"])
+@pytest.mark.parametrize("robot, gait", [
+    *(("torsion_biped", gait) for gait in ("stand", "stepping", "walk", "level_walk", "march_walk", "jump", "hop")),
+    *(("narrow_torsion_biped", gait) for gait in ("stand", "stepping", "walk")),
+])
 def test_each_torsion_gait_is_the_bipeds_on_the_other_robot(robot: str, gait: str) -> None:
     gaits = paths.DATA_DIR / "gaits"
     biped, torsion = _toml(gaits / f"biped_{gait}.toml"), _toml(gaits / f"{robot}_{gait}.toml")
