@@ -40,6 +40,7 @@ def test_help_everywhere(command: list[str], repro_main) -> None:
         (["run", "fig7", "--jobs", "0"], "argument --jobs: must be a whole number >= 1, got '0'"),
         (["run", "fig7", "--seeds", "-1"], "argument --seeds: must be a whole number >= 1, got '-1'"),
         (["run", "all", "fig5"], "'all' already names every figure; give it alone, not with fig5"),
+        (["run", "fig12", "--no-train", "--force"], "--no-train trains nothing, so there is nothing for --force"),
         (["plot"], "the following arguments are required: FIG"),
         (["plot", "fig5", "all"], "'all' already names every figure; give it alone, not with fig5"),
         (["plot", "fig5", "fig77"], "unknown figure 'fig77' (did you mean 'fig7'?)"),
@@ -175,6 +176,23 @@ def test_an_adaptation_spec_trains_its_source_then_measures_ranges(tmp_path: Pat
     assert "adaptation  walk/INL_kb0.5_biped_walk_s0_smoke: ranges in" in result.stdout
     assert (folder.parent.parent / "fig12" / folder.name / "range.csv").is_file()
     assert "fig12" not in repro("status").stdout, "adaptation outputs are not run folders"
+
+
+def test_no_train_measures_the_ranges_of_finished_sources_and_trains_nothing(tmp_path: Path, repro) -> None:
+    (tmp_path / "walk.toml").write_text(SPEC.format(steps=1024).replace('"biped_stepping"', '"biped_walk"'))
+    spec = tmp_path / "ranges.toml"
+    spec.write_text('title = "ranges"\nkind = "adaptation"\nsource = ["walk.toml"]\n')
+    trained = repro("run", str(tmp_path / "walk.toml"), "--smoke", "--seeds", "1", "--jobs", "1")
+    assert trained.returncode == 0, trained.stdout + trained.stderr
+    done, untrained = (run_dir(c) for c in expand(load_spec(str(spec)), smoke=True, seeds=2))
+
+    result = repro("run", str(spec), "--smoke", "--seeds", "2", "--no-train", "--jobs", "1")
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "adaptation  walk/INL_kb0.5_biped_walk_s0_smoke: ranges in" in result.stdout
+    assert "adaptation  walk/INL_kb0.5_biped_walk_s1_smoke: skipped: its training run is not done" in result.stdout
+    assert "start" not in result.stdout and not untrained.exists(), "--no-train started a run"
+    assert (tmp_path / "results" / "fig12" / done.name / "range.csv").is_file()
+    assert not (tmp_path / "results" / "fig12" / untrained.name).exists()
 
 
 def _files_in(folder: Path) -> dict[str, bytes]:
