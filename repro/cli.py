@@ -177,13 +177,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
                      *([f"--backend {args.backend}"] if args.backend != "local" else []),
                      *([f"--address {args.address}"] if args.address else [])])
     options = {"address": args.address} if args.backend == "ray" else {}
-    if args.no_train:  # measure what the finished runs allow, e.g. Fig. 12 while Fig. 9 is still training
-        if args.force:
-            raise ReproError("--no-train trains nothing, so there is nothing for --force to retrain")
-        code = 0
-    else:
-        code = launch(configs, jobs=args.jobs, force=args.force, backend=args.backend, resume_hint=hint,
-                      backend_options=options)
+    if args.no_train and args.force:
+        raise ReproError("--no-train trains nothing, so there is nothing for --force to retrain")
+    code = launch(configs, jobs=args.jobs, force=args.force, backend=args.backend, resume_hint=hint,
+                  backend_options=options, train=not args.no_train)
     for spec in specs:
         if spec.kind == "adaptation" and code in (0, 1):
             _evaluate_adaptation(spec, args.smoke, args.seeds, args.jobs)
@@ -361,8 +358,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=_positive, default=os.cpu_count() or 1, metavar="N",
                    help="runs trained at once, one process each (default: %(default)s = CPU count)")
     p.add_argument("--force", action="store_true", help="retrain runs even if cached")
-    p.add_argument("--no-train", action="store_true", help="train nothing: an adaptation figure (fig12) measures "
-                   "the ranges of the source runs already done and lists the others as skipped")
+    p.add_argument("--no-train", action="store_true", help="train nothing: take the cached runs and copies of "
+                   "identical finished runs of other figures; an adaptation figure (fig12) measures the source "
+                   "runs already done")
     p.add_argument("--backend", choices=sorted(BACKENDS), default="local", help="where workers run (default: local)")
     p.add_argument("--address", metavar="ADDR", help="with --backend ray: the cluster's head (auto, HOST:PORT, "
                    "ray://HOST:PORT; default: a local Ray instance), see docs/ray.md")

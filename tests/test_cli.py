@@ -178,8 +178,11 @@ def test_an_adaptation_spec_trains_its_source_then_measures_ranges(tmp_path: Pat
     assert "fig12" not in repro("status").stdout, "adaptation outputs are not run folders"
 
 
-def test_no_train_measures_the_ranges_of_finished_sources_and_trains_nothing(tmp_path: Path, repro) -> None:
-    (tmp_path / "walk.toml").write_text(SPEC.format(steps=1024).replace('"biped_stepping"', '"biped_walk"'))
+def test_no_train_takes_cached_runs_and_twins_measures_finished_sources_and_trains_nothing(
+        tmp_path: Path, repro) -> None:
+    walk = SPEC.format(steps=1024).replace('"biped_stepping"', '"biped_walk"')
+    (tmp_path / "walk.toml").write_text(walk)
+    (tmp_path / "again.toml").write_text(walk)  # the same runs under another figure's name: twins by key
     spec = tmp_path / "ranges.toml"
     spec.write_text('title = "ranges"\nkind = "adaptation"\nsource = ["walk.toml"]\n')
     trained = repro("run", str(tmp_path / "walk.toml"), "--smoke", "--seeds", "1", "--jobs", "1")
@@ -188,11 +191,19 @@ def test_no_train_measures_the_ranges_of_finished_sources_and_trains_nothing(tmp
 
     result = repro("run", str(spec), "--smoke", "--seeds", "2", "--no-train", "--jobs", "1")
     assert result.returncode == 0, result.stdout + result.stderr
+    assert "not trained walk/INL_kb0.5_biped_walk_s1_smoke: --no-train" in result.stdout
     assert "adaptation  walk/INL_kb0.5_biped_walk_s0_smoke: ranges in" in result.stdout
     assert "adaptation  walk/INL_kb0.5_biped_walk_s1_smoke: skipped: its training run is not done" in result.stdout
     assert "start" not in result.stdout and not untrained.exists(), "--no-train started a run"
     assert (tmp_path / "results" / "fig12" / done.name / "range.csv").is_file()
     assert not (tmp_path / "results" / "fig12" / untrained.name).exists()
+
+    copied = repro("run", str(tmp_path / "again.toml"), "--smoke", "--seeds", "2", "--no-train")
+    assert copied.returncode == 0, copied.stdout + copied.stderr
+    assert f"cache hit   again/INL_kb0.5_biped_walk_s0_smoke: copied from {done}" in copied.stdout
+    assert "not trained again/INL_kb0.5_biped_walk_s1_smoke: --no-train" in copied.stdout
+    assert "2 runs: 1 cache hit, 1 not trained" in copied.stdout
+    assert json.loads((tmp_path / "results" / "again" / done.name / "meta.json").read_text())["status"] == "complete"
 
 
 def _files_in(folder: Path) -> dict[str, bytes]:

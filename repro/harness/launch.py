@@ -94,9 +94,11 @@ class _Run:
 def launch(
     configs: list[RunConfig], jobs: int, force: bool = False, backend: str = "local",
     out: TextIO = sys.stdout, resume_hint: str = "the same command", backend_options: dict[str, Any] | None = None,
+    train: bool = True,
 ) -> int:
     """Train every config not yet done; 0 if all are done now, 1 if any failed, 130 on Ctrl-C.
-    `backend_options` go to the backend's factory (the Ray backend's cluster address)."""
+    `backend_options` go to the backend's factory (the Ray backend's cluster address). With `train`
+    False, only cache hits and copies of finished twins are taken; the rest is listed as not trained."""
     if backend not in BACKENDS:
         raise ReproError(f"unknown backend '{backend}'; allowed: {', '.join(BACKENDS)}")
     if jobs < 1:
@@ -123,6 +125,10 @@ def launch(
             else:
                 twins.setdefault(run.key, [])
                 queue.append(run)
+        if not train:
+            for run in queue + [twin for waiting in twins.values() for twin in waiting]:
+                display.finish(run, "not trained", "--no-train")
+            return display.summary(resume_hint)
         pool = BACKENDS[backend](**(backend_options or {}))
         base = meta_base()
         active: dict[Future, _Run] = {}
