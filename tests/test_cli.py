@@ -176,6 +176,9 @@ def test_an_adaptation_spec_trains_its_source_then_measures_ranges(tmp_path: Pat
     assert "adaptation  walk/INL_kb0.5_biped_walk_s0_smoke: ranges in" in result.stdout
     assert (folder.parent.parent / "fig12" / folder.name / "range.csv").is_file()
     assert "fig12" not in repro("status").stdout, "adaptation outputs are not run folders"
+    measurement = json.loads((folder.parent.parent / "fig12" / folder.name / "measurement.json").read_text())
+    assert measurement["command"][1:] == ["run", str(spec), "--smoke", "--jobs", "1"]
+    assert len(measurement["git_commit"]) == 40 and measurement["versions"]["pybullet"] == "3.2.7"
 
 
 def test_no_train_takes_cached_runs_and_twins_measures_finished_sources_and_trains_nothing(
@@ -207,7 +210,9 @@ def test_no_train_takes_cached_runs_and_twins_measures_finished_sources_and_trai
 
 
 def _files_in(folder: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+    """A range folder's measured files (measurement.json records the command, which differs by --jobs)."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file() and p.name != "measurement.json"}
 
 
 def test_adaptation_ranges_in_parallel_equal_serial_ones_and_ctrl_c_leaves_none_half_written(

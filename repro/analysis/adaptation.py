@@ -6,7 +6,8 @@ separately, its amplitude) scaled by a factor, stepping away from 1 in both dire
 the robot does not fall (the episode is not terminated before its end) and its mean forward
 speed is at least max(MIN_SPEED_M_S, SPEED_FRACTION x its speed at factor 1). The first failing
 factor bounds the range; bisection refines each bound to BISECT_TOL. Every evaluated episode is
-cached beside the range: results/fig12/<source run folder>/{episodes.csv, range.csv, config.json}.
+cached beside the range: results/fig12/<source run folder>/{episodes.csv, range.csv, config.json},
+with measurement.json saying which code, command and libraries measured it.
 """
 
 import multiprocessing
@@ -35,6 +36,7 @@ MIN_SPEED_M_S = 0.05
 SPEED_FRACTION = 0.25
 SMOKE_EPISODE_STEPS = 200  # smoke policies are barely trained: a short look, labelled smoke
 EPISODE_COLUMNS = ("knob", "factor", "episode_return", "episode_len", "fell", "mean_forward_speed_m_s", "holds")
+MEASUREMENT_FILE = "measurement.json"  # not meta.json, which marks a training run's folder
 RANGE_COLUMNS = ("knob", "low", "high", "gait", "robot", "source_run", "smoke")
 
 
@@ -166,10 +168,13 @@ def evaluate_run(config: RunConfig) -> Path | None:
         episodes += evaluated
         ranges.append({"knob": knob, "low": low, "high": high, "gait": config.gait, "robot": config.robot,
                        "source_run": source.name, "smoke": config.smoke})
+    from repro.harness.worker import meta_base
+
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "episodes.csv", csv_text([asdict(e) for e in episodes], EPISODE_COLUMNS))
     atomic_write_text(out / "range.csv", csv_text(ranges, RANGE_COLUMNS))
-    atomic_write_json(out / CONFIG_FILE, wanted)
+    atomic_write_json(out / MEASUREMENT_FILE, meta_base())
+    atomic_write_json(out / CONFIG_FILE, wanted)  # last: the range counts as cached only once this is there
     return out
 
 
