@@ -92,7 +92,7 @@ def write_range(config: RunConfig, period: tuple[float, float], amplitude: tuple
     for knob, (low, high) in (("period", period), ("amplitude", amplitude)):
         lines.append(f"{knob},{low},{high},{config.gait},{config.robot},{run_dir(config).name},{config.smoke}")
     atomic_write_text(out / "range.csv", "\n".join(lines) + "\n")
-    atomic_write_json(out / CONFIG_FILE, {"source_run": run_dir(config).name, "source_config": config.to_dict(),
+    atomic_write_json(out / CONFIG_FILE, {**adaptation.range_config(config),
                                           "settings": settings or adaptation.settings(config.smoke)})
     return out
 

@@ -208,6 +208,13 @@ def test_no_train_takes_cached_runs_and_twins_measures_finished_sources_and_trai
     assert "2 runs: 1 cache hit, 1 not trained" in copied.stdout
     assert json.loads((tmp_path / "results" / "again" / done.name / "meta.json").read_text())["status"] == "complete"
 
+    # the twin's range is the source's (fig12 and fig12_adapted share twins' ranges): not measured again
+    (tmp_path / "again_ranges.toml").write_text('title = "ranges"\nkind = "adaptation"\nsource = ["again.toml"]\n')
+    shared = repro("run", str(tmp_path / "again_ranges.toml"), "--smoke", "--no-train")
+    assert shared.returncode == 0 and f"ranges in {tmp_path / 'results' / 'fig12' / done.name}" in shared.stdout
+    measurement = json.loads((tmp_path / "results" / "fig12" / done.name / "measurement.json").read_text())
+    assert measurement["command"][2] == str(spec), "the twin's range was measured again"
+
 
 def _files_in(folder: Path) -> dict[str, bytes]:
     """A range folder's measured files (measurement.json records the command, which differs by --jobs)."""

@@ -26,7 +26,7 @@ from repro.files import (
     csv_text,
     read_json,
 )
-from repro.harness.cache import run_dir, run_state
+from repro.harness.cache import LABELS, run_dir, run_state
 from repro.harness.spec import RunConfig
 
 KNOBS = ("period", "amplitude")
@@ -132,16 +132,19 @@ def range_folders(orphans_only: bool = False) -> list[Path]:
     return [out for out in folders if not any(src.parent.name != "fig12" for src in root.glob(f"*/{out.name}"))]
 
 
-def _wanted(config: RunConfig) -> dict:
-    """What a range folder's config.json records: a different one means the range is stale."""
-    return {"source_run": run_dir(config).name, "source_config": config.to_dict(), "settings": settings(config.smoke)}
+def range_config(config: RunConfig) -> dict:
+    """What a range folder's config.json records: a different one means the range is stale. The source's
+    labels (figure, name, profile) are left out: a twin under another figure or profile is the same run
+    (its folder name holds the key), so fig12 and fig12_adapted share its range instead of redoing it."""
+    behaviour = {k: v for k, v in config.to_dict().items() if k not in LABELS}
+    return {"source_run": run_dir(config).name, "source_config": behaviour, "settings": settings(config.smoke)}
 
 
 def ranges_cached(config: RunConfig) -> bool:
     """Its ranges are on disk, measured for this source run and the current settings."""
     out = output_dir(run_dir(config))
     on_disk = (out / "range.csv").exists() and (out / CONFIG_FILE).exists()
-    return on_disk and read_json(out / CONFIG_FILE) == _wanted(config)
+    return on_disk and read_json(out / CONFIG_FILE) == range_config(config)
 
 
 def _needs_evaluation(config: RunConfig) -> bool:
@@ -157,7 +160,7 @@ def evaluate_run(config: RunConfig) -> Path | None:
     out = output_dir(source)
     if ranges_cached(config):
         return out
-    wanted = _wanted(config)
+    wanted = range_config(config)
     from stable_baselines3 import PPO
 
     policy = PPO.load(source / POLICY_FILE, device="cpu")
