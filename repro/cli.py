@@ -192,7 +192,7 @@ def _evaluate_adaptation(spec: Spec, smoke: bool, seeds: int | None, jobs: int) 
     redone), `jobs` source runs at a time."""
     adaptation = _lazy("repro.analysis.adaptation")
     for config, out in adaptation.evaluate_runs(expand(spec, smoke=smoke, seeds=seeds), jobs):
-        what = f"ranges in {out}" if out is not None else "skipped: its training run is not done"
+        what = f"ranges in {out}" if out is not None else "skipped: its training run is not done or has no policy.zip"
         print(f"adaptation  {config.figure}/{config.name}: {what}", flush=True)
 
 

@@ -215,6 +215,12 @@ def test_no_train_takes_cached_runs_and_twins_measures_finished_sources_and_trai
     measurement = json.loads((tmp_path / "results" / "fig12" / done.name / "measurement.json").read_text())
     assert measurement["command"][2] == str(spec), "the twin's range was measured again"
 
+    (done / "policy.zip").unlink()  # a finished run whose policy is not kept (a study's, copied by key)
+    shutil.rmtree(tmp_path / "results" / "fig12" / done.name)
+    unkept = repro("run", str(spec), "--smoke", "--no-train")
+    assert unkept.returncode == 0 and "Traceback" not in unkept.stdout + unkept.stderr, unkept.stderr
+    assert "walk/INL_kb0.5_biped_walk_s0_smoke: skipped: its training run is not done or has no policy.zip" in unkept.stdout
+
 
 def _files_in(folder: Path) -> dict[str, bytes]:
     """A range folder's measured files (measurement.json records the command, which differs by --jobs)."""

@@ -147,15 +147,21 @@ def ranges_cached(config: RunConfig) -> bool:
     return on_disk and read_json(out / CONFIG_FILE) == range_config(config)
 
 
+def _measurable(source: Path) -> bool:
+    """Finished, with its policy kept (a run copied from a study whose policies git does not keep has none)."""
+    return run_state(source).state == "done" and (source / POLICY_FILE).is_file()
+
+
 def _needs_evaluation(config: RunConfig) -> bool:
-    """The source run is finished and its ranges are not cached for the current settings."""
-    return run_state(run_dir(config)).state == "done" and not ranges_cached(config)
+    """The source run can be measured and its ranges are not cached for the current settings."""
+    return _measurable(run_dir(config)) and not ranges_cached(config)
 
 
 def evaluate_run(config: RunConfig) -> Path | None:
-    """Measure (or reuse) both ranges of one finished source run; None if it is not finished."""
+    """Measure (or reuse) both ranges of one finished source run; None if it is not finished or has
+    no policy."""
     source = run_dir(config)
-    if run_state(source).state != "done":
+    if not _measurable(source):
         return None
     out = output_dir(source)
     if ranges_cached(config):

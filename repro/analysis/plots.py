@@ -225,7 +225,8 @@ def load_ranges(spec: Spec, smoke: bool) -> FigureRanges:
         out = adaptation.output_dir(source)
         if not (out / RANGE_FILE).is_file():
             state = run_state(source)
-            why = "not evaluated yet" if state.state == "done" else f"source run {state.describe()}"
+            why = (f"source run {state.describe()}" if state.state != "done" else "not evaluated yet"
+                   if (source / POLICY_FILE).is_file() else "no policy.zip kept to measure")
             missing.append(f"{config.name} ({why})")
             continue
         try:
