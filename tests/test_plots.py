@@ -293,6 +293,25 @@ def test_snapshots_render_the_first_complete_seed_of_each_gait(monkeypatch: pyte
     assert f"wrote {out_png} from {trot[1].name}" in out
 
 
+def test_snapshots_pass_over_a_complete_seed_without_its_policy(monkeypatch: pytest.MonkeyPatch,
+                                                                capsys: pytest.CaptureFixture) -> None:
+    """A run copied by key from a study whose policies git does not keep is complete but has no policy.zip."""
+    calls = []
+    monkeypatch.setitem(sys.modules, "repro.analysis.render", types.SimpleNamespace(
+        render=lambda gait, policy, out, animation: calls.append(policy) or [out]))
+    trot = [c for c in expand(load_spec("fig11")) if c.gait == "a1_trot"]
+    pace = [c for c in expand(load_spec("fig11")) if c.gait == "a1_pace"]
+    for config in (trot[0], trot[1], pace[0]):
+        write_run(config, [1.0])
+    (run_dir(trot[0]) / POLICY_FILE).unlink()
+    (run_dir(pace[0]) / POLICY_FILE).unlink()
+    plots.plot_figure(load_spec("fig11"), smoke=False)
+    assert calls == [run_dir(trot[1]) / POLICY_FILE]
+    out = capsys.readouterr().out
+    assert f"from {trot[1].name}" in out
+    assert "fig11 a1_pace: no complete run to render: INL_kb0.5_a1_pace_s0 (no policy.zip kept)" in out
+
+
 @pytest.mark.parametrize(("low", "high", "feasible"), [
     (0.5, 2.0, True), (1.0, 1.5, True), (0.5, 1.0, True),
     (1.2, 2.0, False),  # holds only away from the nominal gait: not a range around it

@@ -589,15 +589,17 @@ def ranges_figure(spec: Spec, data: FigureRanges) -> Any:
 
 
 def _plot_snapshots(spec: Spec, smoke: bool) -> list[Path]:
-    """One repro.analysis.render filmstrip per gait, of the lowest-numbered complete seed's policy."""
+    """One repro.analysis.render filmstrip per gait, of the lowest-numbered complete seed that kept its
+    policy (a run copied from a study may not have one)."""
     configs = expand(spec, smoke=smoke)
     written: list[Path] = []
     for gait in dict.fromkeys(c.gait for c in configs):
         mine = sorted((c for c in configs if c.gait == gait), key=lambda c: c.seed)
         states = {c.name: run_state(run_dir(c)) for c in mine}
-        done = [c for c in mine if states[c.name].state == "done"]
+        done = [c for c in mine if states[c.name].state == "done" and (run_dir(c) / POLICY_FILE).is_file()]
         if not done:
-            states_text = "; ".join(f"{name} ({state.describe()})" for name, state in states.items())
+            states_text = "; ".join(f"{name} ({state.describe() if state.state != 'done' else 'no policy.zip kept'})"
+                                    for name, state in states.items())
             print(f"{spec.figure} {gait}: no complete run to render: {states_text}")
             continue
         from repro.analysis.render import (
