@@ -26,7 +26,7 @@ from repro.files import (
     csv_text,
     read_json,
 )
-from repro.harness.cache import LABELS, run_dir, run_state
+from repro.harness.cache import LABELS, policy_unavailable, run_dir, run_state
 from repro.harness.spec import RunConfig
 
 KNOBS = ("period", "amplitude")
@@ -148,8 +148,7 @@ def ranges_cached(config: RunConfig) -> bool:
 
 
 def _measurable(source: Path) -> bool:
-    """Finished, with its policy kept (a run copied from a study whose policies git does not keep has none)."""
-    return run_state(source).state == "done" and (source / POLICY_FILE).is_file()
+    return policy_unavailable(source, run_state(source)) is None
 
 
 def _needs_evaluation(config: RunConfig) -> bool:

@@ -23,7 +23,7 @@ import numpy as np
 from repro import paths
 from repro.analysis import adaptation, stats
 from repro.files import CONFIG_FILE, CURVE_FILE, POLICY_FILE, read_curve, read_json
-from repro.harness.cache import run_commit, run_dir, run_state
+from repro.harness.cache import policy_unavailable, run_commit, run_dir, run_state
 from repro.harness.spec import CURVE_BY, PLOT_PANELS, RunConfig, Spec, expand
 from repro.sim.robots import CONTROL_DT_S
 
@@ -225,8 +225,13 @@ def load_ranges(spec: Spec, smoke: bool) -> FigureRanges:
         out = adaptation.output_dir(source)
         if not (out / RANGE_FILE).is_file():
             state = run_state(source)
-            why = (f"source run {state.describe()}" if state.state != "done" else "not evaluated yet"
-                   if (source / POLICY_FILE).is_file() else "no policy.zip kept to measure")
+            unavailable = policy_unavailable(source, state)
+            if state.state != "done":
+                why = f"source run {unavailable}"
+            elif unavailable is not None:
+                why = f"{unavailable} to measure"
+            else:
+                why = "not evaluated yet"
             missing.append(f"{config.name} ({why})")
             continue
         try:
@@ -595,11 +600,10 @@ def _plot_snapshots(spec: Spec, smoke: bool) -> list[Path]:
     written: list[Path] = []
     for gait in dict.fromkeys(c.gait for c in configs):
         mine = sorted((c for c in configs if c.gait == gait), key=lambda c: c.seed)
-        states = {c.name: run_state(run_dir(c)) for c in mine}
-        done = [c for c in mine if states[c.name].state == "done" and (run_dir(c) / POLICY_FILE).is_file()]
+        unavailable = {c.name: policy_unavailable(run_dir(c), run_state(run_dir(c))) for c in mine}
+        done = [c for c in mine if unavailable[c.name] is None]
         if not done:
-            states_text = "; ".join(f"{name} ({state.describe() if state.state != 'done' else 'no policy.zip kept'})"
-                                    for name, state in states.items())
+            states_text = "; ".join(f"{name} ({why})" for name, why in unavailable.items())
             print(f"{spec.figure} {gait}: no complete run to render: {states_text}")
             continue
         from repro.analysis.render import (

@@ -19,7 +19,7 @@ from repro import paths
 from repro.analysis.evaluate import Episode, evaluate
 from repro.errors import ReproError
 from repro.files import POLICY_FILE, atomic_write_json, atomic_write_text, csv_text
-from repro.harness.cache import run_commit, run_dir, run_key, run_state
+from repro.harness.cache import policy_unavailable, run_commit, run_dir, run_key, run_state
 from repro.harness.spec import RunConfig, Spec, expand
 
 FEEDFORWARD = "feedforward alone"
@@ -60,9 +60,9 @@ def replay_figure(spec: Spec, smoke: bool = False, episodes: int = 1, noise: boo
         say(line(replays[-1].curve, replays[-1].episodes[0]))
     for config in configs:
         folder = run_dir(config)
-        state = run_state(folder)
-        if state.state != "done" or not (folder / POLICY_FILE).is_file():
-            missing.append(f"{config.name} ({state.describe() if state.state != 'done' else 'no policy.zip'})")
+        unavailable = policy_unavailable(folder, run_state(folder))
+        if unavailable is not None:
+            missing.append(f"{config.name} ({unavailable})")
             continue
         played = tuple(evaluate(config.gait, folder / POLICY_FILE, episodes, noise))
         replays.append(Replay(curve_name(config), config.name, config, played))
