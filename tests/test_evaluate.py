@@ -89,3 +89,11 @@ def test_cli_names_the_untrained_policys_bound(repro) -> None:
 def test_cli_bad_input_exits_2_without_a_traceback(args: list[str], message: str, repro) -> None:
     done = repro(*args)
     assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr
+
+
+def test_contact_shares_tell_standing_from_stepping() -> None:
+    stand = evaluate("biped_stand", max_steps=200)[0]
+    assert (stand.flight_pct, stand.min_foot_air_pct) == (0.0, 0.0)  # both soles down on every step
+    trot = evaluate("a1_trot", max_steps=300)[0]
+    assert 40.0 < trot.min_foot_air_pct < 55.0  # duty factor 0.5: every foot swings about half of each cycle
+    assert trot.flight_pct < 1.0  # a diagonal pair is always down (the reset's first steps drop onto the ground)

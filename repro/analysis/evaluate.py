@@ -32,6 +32,8 @@ class Episode:
     distance_m: float  # base displacement along x from the start
     mean_abs_rpy_deg: tuple[float, float, float]  # |roll|, |pitch|, |yaw| averaged over the steps: the balance term's parts
     foot_lift_cm: float  # median over the feet of each foot's height range (95th - 5th percentile): steps or stands
+    flight_pct: float  # share of steps with no foot on the ground: a jump, a hop or a pronk has flight, a walk none
+    min_foot_air_pct: float  # the share of steps off the ground of the foot that is off it least: 0 = one foot never lifts
     mean_joint_error_deg: float  # |theta - theta_ref| averaged over joints and steps: tracks the reference or not
     end_yaw_deg: tuple[float, float]  # body yaw and mean foot yaw at the end: feet turned with the body = slip
 
@@ -40,7 +42,7 @@ def run_episode(env: InstructionEnv, act: Callable[[np.ndarray], np.ndarray], se
     """One episode of `env` from reset(seed) with actions act(observation)."""
     obs, info = env.reset(seed=seed)
     start_x = float(info["base_pos"][0])
-    total, length, terms, speeds, tilts, feet, errors = 0.0, 0, {}, [], [], [], []
+    total, length, terms, speeds, tilts, feet, contacts, errors = 0.0, 0, {}, [], [], [], [], []
     while True:
         obs, reward, terminated, truncated, info = env.step(act(obs))
         total += reward
@@ -51,19 +53,20 @@ def run_episode(env: InstructionEnv, act: Callable[[np.ndarray], np.ndarray], se
         speeds.append(info["v_heading"][0])
         tilts.append(np.abs(info["rpy_deg"]))
         feet.append(info["feet_z"])
+        contacts.append(info["feet_contact"])
         errors.append(np.degrees(np.abs(info["theta"] - info["theta_ref"])).mean())
         if terminated or truncated:
             break
     roll, pitch, yaw = (float(v) for v in np.mean(tilts, axis=0))
     heights = np.asarray(feet)
-    import pybullet as p
-
-    feet_quat = [link[1] for link in p.getLinkStates(env.sim.robot_id, env.sim.foot_ids, physicsClientId=env.sim.client)]
-    feet_yaw = float(np.degrees(np.mean([p.getEulerFromQuaternion(q)[2] for q in feet_quat])))
     lift_cm = 100.0 * float(np.median(np.percentile(heights, 95, axis=0) - np.percentile(heights, 5, axis=0)))
+    touching = np.asarray(contacts, dtype=bool)
+    flight_pct = 100.0 * float(np.mean(~touching.any(axis=1)))
+    min_foot_air_pct = 100.0 * float(np.min(np.mean(~touching, axis=0)))
+    feet_yaw = float(np.degrees(np.mean(env.sim.feet_yaw())))
     return Episode(length, bool(terminated), total, terms, float(np.mean(speeds)),
-                   float(info["base_pos"][0]) - start_x, (roll, pitch, yaw), lift_cm, float(np.mean(errors)),
-                   (float(info["rpy_deg"][2]), feet_yaw))
+                   float(info["base_pos"][0]) - start_x, (roll, pitch, yaw), lift_cm, flight_pct, min_foot_air_pct,
+                   float(np.mean(errors)), (float(info["rpy_deg"][2]), feet_yaw))
 
 
 def evaluate(gait: str, policy: Path | None = None, episodes: int = 1, noise: bool = False,
@@ -107,11 +110,12 @@ def table(episodes: list[Episode]) -> str:
     """Episodes as aligned text: one row each, the reward terms as columns (sum, and per step)."""
     names = sorted({name for e in episodes for name in e.terms})
     header = ["episode", "length", "fell", "return", *names, "distance_m", "speed_m_s", "|roll| |pitch| |yaw| deg",
-              "foot_lift_cm", "joint_error_deg", "end yaw: body, feet deg"]
+              "foot_lift_cm", "flight_pct", "min_foot_air_pct", "joint_error_deg", "end yaw: body, feet deg"]
     rows = [[str(i), str(e.length), "yes" if e.fell else "no", f"{e.episode_return:.1f}",
              *(f"{e.terms.get(n, 0.0):.1f} ({e.terms.get(n, 0.0) / e.length:+.3f}/step)" for n in names),
              f"{e.distance_m:.2f}", f"{e.mean_forward_speed_m_s:.3f}",
-             " ".join(f"{a:.1f}" for a in e.mean_abs_rpy_deg), f"{e.foot_lift_cm:.1f}", f"{e.mean_joint_error_deg:.1f}",
+             " ".join(f"{a:.1f}" for a in e.mean_abs_rpy_deg), f"{e.foot_lift_cm:.1f}", f"{e.flight_pct:.1f}",
+             f"{e.min_foot_air_pct:.1f}", f"{e.mean_joint_error_deg:.1f}",
              " ".join(f"{a:.1f}" for a in e.end_yaw_deg)] for i, e in enumerate(episodes)]
     widths = [max(len(r[c]) for r in [header, *rows]) for c in range(len(header))]
     return "\n".join("  ".join(cell.rjust(w) for cell, w in zip(r, widths)) for r in [header, *rows])

@@ -24,7 +24,8 @@ from repro.harness.spec import RunConfig, Spec, expand
 
 FEEDFORWARD = "feedforward alone"
 COLUMNS = ("curve", "run", "seed", "episode", "length", "fell", "return", "return_per_step", "distance_m",
-           "speed_m_s", "roll_deg", "pitch_deg", "yaw_deg", "foot_lift_cm", "joint_error_deg")
+           "speed_m_s", "roll_deg", "pitch_deg", "yaw_deg", "foot_lift_cm", "flight_pct", "min_foot_air_pct",
+           "joint_error_deg")
 
 
 @dataclass(frozen=True)
@@ -76,7 +77,8 @@ def line(what: str, e: Episode) -> str:
     return (f"{what:<48} {e.length:>5} steps ({fell:<4}) return {e.episode_return:>9.1f} "
             f"({e.episode_return / e.length:+.3f}/step)  {e.distance_m:>6.2f} m  "
             f"|roll| |pitch| |yaw| {' '.join(f'{a:.1f}' for a in e.mean_abs_rpy_deg)} deg  "
-            f"foot lift {e.foot_lift_cm:.1f} cm  joint error {e.mean_joint_error_deg:.1f} deg")
+            f"foot lift {e.foot_lift_cm:.1f} cm  flight {e.flight_pct:.0f}%  "
+            f"least-lifted foot up {e.min_foot_air_pct:.0f}%  joint error {e.mean_joint_error_deg:.1f} deg")
 
 
 def summary(replays: list[Replay]) -> list[str]:
@@ -106,7 +108,7 @@ def write(spec: Spec, replays: list[Replay], smoke: bool, noise: bool) -> Path:
              "return_per_step": e.episode_return / e.length, "distance_m": e.distance_m,
              "speed_m_s": e.mean_forward_speed_m_s, "roll_deg": e.mean_abs_rpy_deg[0],
              "pitch_deg": e.mean_abs_rpy_deg[1], "yaw_deg": e.mean_abs_rpy_deg[2], "foot_lift_cm": e.foot_lift_cm,
-             "joint_error_deg": e.mean_joint_error_deg}
+             "flight_pct": e.flight_pct, "min_foot_air_pct": e.min_foot_air_pct, "joint_error_deg": e.mean_joint_error_deg}
             for r in replays for i, e in enumerate(r.episodes)]
     sources = {r.run: {"key": run_key(r.config), "git_commit": run_commit(run_dir(r.config))}
                for r in replays if r.config is not None}

@@ -139,6 +139,11 @@ class Simulation:
         touching = {pt[3] for pt in p.getContactPoints(self.robot_id, self.plane_id, physicsClientId=c)}
         return z, np.array([foot in touching for foot in self.foot_ids])
 
+    def feet_yaw(self) -> np.ndarray:
+        """World yaw of each foot link (rad): feet that turned with the body slipped in rotation."""
+        links = p.getLinkStates(self.robot_id, self.foot_ids, physicsClientId=self.client)
+        return np.array([p.getEulerFromQuaternion(link[1])[2] for link in links])
+
     def close(self) -> None:
         if p.isConnected(self.client):
             p.disconnect(self.client)
