@@ -298,6 +298,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
             raise ReproError(f"{spec.path}: kind 'online': its policies learned on one robot that is never reset; "
                              "film one with `repro render GAIT --policy RUN/policy.zip --seconds 3.3 [--mp4]`")
         replay.check_replayable(spec)
+        replay.check_nothing_lost(spec, expand(spec, smoke=args.smoke), args.smoke, args.noise)
     for spec in specs:
         actions = "exploration noise, the policy's own std" if args.noise else "deterministic: the policy's mean"
         print(f"{spec.figure}{' (SHORTENED smoke runs)' if args.smoke else ''}: each policy replayed ({actions}), "

@@ -57,6 +57,18 @@ def test_replay_plays_each_finished_policy_beside_the_feedforward_and_keeps_the_
     assert run_dir(seed0).name.endswith(meta["runs"][seed0.name]["key"][:12])
     assert {"git_commit", "versions", "command"} <= set(meta)
 
+    # a run whose policy.zip is gone (a study's, not kept by git) is not dropped from the CSV it is in
+    kept = out.read_bytes()
+    policy = run_dir(seed0) / "policy.zip"
+    policy.rename(tmp_path / "policy.zip")
+    refused = repro("replay", str(spec), "--smoke", results=results)
+    assert refused.returncode == 2 and "Traceback" not in refused.stderr
+    assert f"{out} holds the replays of {seed0.name}, whose policy.zip is not here" in refused.stderr
+    assert out.read_bytes() == kept
+    (tmp_path / "policy.zip").rename(policy)
+    assert repro("replay", str(spec), "--smoke", results=results).returncode == 0
+    assert out.read_bytes() == kept  # the same episode again: replays are deterministic
+
 
 def test_replay_of_a_derived_figure_names_its_sources(repro) -> None:
     done = repro("replay", "fig12")

@@ -18,7 +18,7 @@ import numpy as np
 from repro import paths
 from repro.analysis.evaluate import Episode, evaluate
 from repro.errors import ReproError
-from repro.files import POLICY_FILE, atomic_write_json, atomic_write_text, csv_text
+from repro.files import POLICY_FILE, atomic_write_json, atomic_write_text, csv_text, read_json
 from repro.harness.cache import policy_unavailable, run_commit, run_dir, run_key, run_state
 from repro.harness.spec import RunConfig, Spec, expand
 
@@ -49,12 +49,39 @@ def check_replayable(spec: Spec) -> None:
                          f"figure(s) instead: repro replay {sources}")
 
 
+def output_path(spec: Spec, smoke: bool, noise: bool) -> Path:
+    """results/replays/<figure>[_smoke][_noise].csv"""
+    return paths.results_dir() / "replays" / f"{spec.figure}{'_smoke' if smoke else ''}{'_noise' if noise else ''}.csv"
+
+
+def check_nothing_lost(spec: Spec, configs: list[RunConfig], smoke: bool, noise: bool) -> None:
+    """Refuse to rewrite a replay CSV that holds a run which can no longer be replayed here (its policy.zip
+    is not kept) but is still the same run by key: the new file would drop its only record."""
+    record = output_path(spec, smoke, noise).with_suffix(".json")
+    if not record.is_file():
+        return
+    try:
+        before = read_json(record).get("runs", {})
+    except (ValueError, AttributeError) as error:
+        raise ReproError(f"{record}: unreadable ({error}); it names the runs its CSV replayed. Restore it "
+                         "(git checkout), or delete it and its CSV to write them anew.") from None
+    lost = [config for config in configs if config.name in before
+            and before[config.name].get("key") == run_key(config)
+            and policy_unavailable(run_dir(config), run_state(run_dir(config))) is not None]
+    if lost:
+        names = ", ".join(config.name for config in lost)
+        raise ReproError(f"{record.with_suffix('.csv')} holds the replays of {names}, whose policy.zip is not here "
+                         f"(e.g. {run_dir(lost[0]) / POLICY_FILE}): replaying would drop them. Copy the policy.zip "
+                         "back into the run folder, or delete the CSV and its .json to write them without.")
+
+
 def replay_figure(spec: Spec, smoke: bool = False, episodes: int = 1, noise: bool = False,
                   say: Callable[[str], None] = lambda line: None) -> tuple[list[Replay], list[str]]:
     """Replays of each gait's feedforward, then of every complete run (spec order); and the runs
     left out, with their state. `say` hears of each replay as it ends (they take seconds each)."""
     check_replayable(spec)
     configs = expand(spec, smoke=smoke)
+    check_nothing_lost(spec, configs, smoke, noise)
     replays, missing = [], []
     for gait in dict.fromkeys(c.gait for c in configs):
         replays.append(Replay(f"{gait} {FEEDFORWARD}", FEEDFORWARD, None, tuple(evaluate(gait))))
@@ -100,8 +127,7 @@ def write(spec: Spec, replays: list[Replay], smoke: bool, noise: bool) -> Path:
     """results/replays/<figure>[_smoke][_noise].csv, one row per episode, and its .json."""
     from repro.harness.worker import meta_base
 
-    name = f"{spec.figure}{'_smoke' if smoke else ''}{'_noise' if noise else ''}"
-    out = paths.results_dir() / "replays" / f"{name}.csv"
+    out = output_path(spec, smoke, noise)
     out.parent.mkdir(parents=True, exist_ok=True)
     rows = [{"curve": r.curve, "run": r.run, "seed": "" if r.config is None else r.config.seed, "episode": i,
              "length": e.length, "fell": e.fell, "return": e.episode_return,
