@@ -394,7 +394,7 @@ def _parser() -> argparse.ArgumentParser:
         "report", help="write the report comparing results with the paper; with FIG, print one spec's numbers",
         description="Without FIG: judge the paper's claims from the cache into REPORT.md and REPORT.csv. With FIG "
                     "(figure names or spec paths, studies too): print each one's final rewards and steps to "
-                    "threshold per curve, and every curve against the first, with 95%% CIs over seeds; "
+                    "threshold per curve, and every curve against the first, with 95% CIs over seeds; "
                     "REPORT.md is left alone.")
     p.add_argument("figures", nargs="*", metavar="FIG", help="figure name (fig5), path of a spec file, or all")
     p.add_argument("--smoke", action="store_true", help="with FIG: the shortened [smoke] runs")
