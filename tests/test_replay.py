@@ -65,6 +65,13 @@ def test_replay_plays_each_finished_policy_beside_the_feedforward_and_keeps_the_
     assert refused.returncode == 2 and "Traceback" not in refused.stderr
     assert f"{out} holds the replays of {seed0.name}, whose policy.zip is not here" in refused.stderr
     assert out.read_bytes() == kept
+    record = out.with_suffix(".json")
+    saved = record.read_bytes()
+    record.write_text("{ cut off")  # the record of what the CSV holds is unreadable: say so, keep both files
+    refused = repro("replay", str(spec), "--smoke", results=results)
+    assert refused.returncode == 2 and "Traceback" not in refused.stderr
+    assert f"{record}: unreadable" in refused.stderr and out.read_bytes() == kept
+    record.write_bytes(saved)
     (tmp_path / "policy.zip").rename(policy)
     assert repro("replay", str(spec), "--smoke", results=results).returncode == 0
     assert out.read_bytes() == kept  # the same episode again: replays are deterministic
