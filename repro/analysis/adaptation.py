@@ -26,7 +26,7 @@ from repro.files import (
     csv_text,
     read_json,
 )
-from repro.harness.cache import LABELS, policy_unavailable, run_dir, run_state
+from repro.harness.cache import LABELS, policy_unavailable, run_dir
 from repro.harness.spec import RunConfig
 
 KNOBS = ("period", "amplitude")
@@ -148,7 +148,7 @@ def ranges_cached(config: RunConfig) -> bool:
 
 
 def _measurable(source: Path) -> bool:
-    return policy_unavailable(source, run_state(source)) is None
+    return policy_unavailable(source) is None
 
 
 def _needs_evaluation(config: RunConfig) -> bool:

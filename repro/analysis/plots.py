@@ -600,7 +600,7 @@ def _plot_snapshots(spec: Spec, smoke: bool) -> list[Path]:
     written: list[Path] = []
     for gait in dict.fromkeys(c.gait for c in configs):
         mine = sorted((c for c in configs if c.gait == gait), key=lambda c: c.seed)
-        unavailable = {c.name: policy_unavailable(run_dir(c), run_state(run_dir(c))) for c in mine}
+        unavailable = {c.name: policy_unavailable(run_dir(c)) for c in mine}
         done = [c for c in mine if unavailable[c.name] is None]
         if not done:
             states_text = "; ".join(f"{name} ({why})" for name, why in unavailable.items())

@@ -19,7 +19,7 @@ from repro import paths
 from repro.analysis.evaluate import Episode, evaluate
 from repro.errors import ReproError
 from repro.files import POLICY_FILE, atomic_write_json, atomic_write_text, csv_text, read_json
-from repro.harness.cache import policy_unavailable, run_commit, run_dir, run_key, run_state
+from repro.harness.cache import policy_unavailable, run_commit, run_dir, run_key
 from repro.harness.spec import RunConfig, Spec, expand
 
 FEEDFORWARD = "feedforward alone"
@@ -67,7 +67,7 @@ def check_nothing_lost(spec: Spec, configs: list[RunConfig], smoke: bool, noise:
                          "(git checkout), or delete it and its CSV to write them anew.") from None
     lost = [config for config in configs if config.name in before
             and before[config.name].get("key") == run_key(config)
-            and policy_unavailable(run_dir(config), run_state(run_dir(config))) is not None]
+            and policy_unavailable(run_dir(config)) is not None]
     if lost:
         names = ", ".join(config.name for config in lost)
         raise ReproError(f"{record.with_suffix('.csv')} holds the replays of {names}, whose policy.zip is not here "
@@ -88,7 +88,7 @@ def replay_figure(spec: Spec, smoke: bool = False, episodes: int = 1, noise: boo
         say(line(replays[-1].curve, replays[-1].episodes[0]))
     for config in configs:
         folder = run_dir(config)
-        unavailable = policy_unavailable(folder, run_state(folder))
+        unavailable = policy_unavailable(folder)
         if unavailable is not None:
             missing.append(f"{config.name} ({unavailable})")
             continue

@@ -252,13 +252,15 @@ def run_state(folder: Path) -> RunState:
     return RunState("missing", **common)
 
 
-
-def policy_unavailable(folder: Path, state: RunState) -> str | None:
+def policy_unavailable(folder: Path, state: RunState | None = None) -> str | None:
     """Why a run's trained policy cannot be loaded, None if it can: the run is not finished, or it is
-    finished without the policy.zip (a study's run, copied by key, whose policies git does not keep)."""
+    finished without the policy.zip (a study's run, copied by key, whose policies git does not keep).
+    `state` is the folder's run_state, for a caller that has read it already."""
+    state = run_state(folder) if state is None else state
     if state.state != "done":
         return state.describe()
     return None if (folder / POLICY_FILE).is_file() else "no policy.zip kept"
+
 
 def _checkpoint_steps(path: Path) -> int:
     """Steps of the checkpoint that ckpt/state.json points to; its model file must be a sound zip."""
