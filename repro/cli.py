@@ -5,6 +5,7 @@ A ReproError (bad spec, bad flag, unknown figure) prints its message and exits 2
 """
 
 import argparse
+import fnmatch
 import importlib
 import os
 import signal
@@ -172,8 +173,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if spec.sources:
             print(f"{spec.figure} uses the runs of {', '.join(s.figure for s in spec.sources)}")
         configs += expand(spec, smoke=args.smoke, seeds=args.seeds)
+    configs = _only(configs, args.only, [*args.figures, *([f"--profile {args.profile}"] if args.profile else [])])
     hint = " ".join(["repro run", *args.figures, *(["--smoke"] if args.smoke else []),
-                     *([f"--seeds {args.seeds}"] if args.seeds else []), f"--jobs {args.jobs}",
+                     *([f"--seeds {args.seeds}"] if args.seeds else []),
+                     *(f"--only '{pattern}'" for pattern in args.only), f"--jobs {args.jobs}",
                      *([f"--backend {args.backend}"] if args.backend != "local" else []),
                      *([f"--address {args.address}"] if args.address else [])])
     options = {"address": args.address} if args.backend == "ray" else {}
@@ -183,15 +186,32 @@ def _cmd_run(args: argparse.Namespace) -> int:
                   backend_options=options, train=not args.no_train)
     for spec in specs:
         if spec.kind == "adaptation" and code in (0, 1):
-            _evaluate_adaptation(spec, args.smoke, args.seeds, args.jobs)
+            _evaluate_adaptation(spec, args.smoke, args.seeds, args.jobs, args.only)
     return code
 
 
-def _evaluate_adaptation(spec: Spec, smoke: bool, seeds: int | None, jobs: int) -> None:
+def _only(configs: list[RunConfig], patterns: list[str], figures: list[str]) -> list[RunConfig]:
+    """The runs named (as `repro list` names them) by one of the shell-style patterns; all without any.
+    A pattern that names no run is an error, not a launch that silently trains nothing."""
+    if not patterns:
+        return configs
+    for pattern in patterns:
+        if not any(_named(config, [pattern]) for config in configs):
+            raise ReproError(f"--only {pattern}: no run is named so (`repro list {' '.join(figures)}` "
+                             "names the runs; * and ? match any text)")
+    return [config for config in configs if _named(config, patterns)]
+
+
+def _named(config: RunConfig, patterns: list[str]) -> bool:
+    return not patterns or any(fnmatch.fnmatchcase(config.name, pattern) for pattern in patterns)
+
+
+def _evaluate_adaptation(spec: Spec, smoke: bool, seeds: int | None, jobs: int, only: list[str]) -> None:
     """Fig. 12's ranges for every finished source run (cached by repro.analysis.adaptation; stale ones
     redone), `jobs` source runs at a time."""
     adaptation = _lazy("repro.analysis.adaptation")
-    for config, out in adaptation.evaluate_runs(expand(spec, smoke=smoke, seeds=seeds), jobs):
+    sources = [config for config in expand(spec, smoke=smoke, seeds=seeds) if _named(config, only)]
+    for config, out in adaptation.evaluate_runs(sources, jobs):
         what = f"ranges in {out}" if out is not None else "skipped: its training run is not done or has no policy.zip"
         print(f"adaptation  {config.figure}/{config.name}: {what}", flush=True)
 
@@ -356,6 +376,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("figures", nargs="+", metavar="FIG", help="figure name (fig5), path of a spec file, or all")
     p.add_argument("--smoke", action="store_true", help="the spec's shortened [smoke] version (CI size)")
     p.add_argument("--seeds", type=_positive, metavar="N", help="seeds 0..N-1 instead of the spec's count")
+    p.add_argument("--only", action="append", default=[], metavar="PATTERN",
+                   help="only the runs whose names (as `repro list` shows them) match, e.g. 'IML*_s1' "
+                        "(shell-style; repeat for several)")
     p.add_argument("--jobs", type=_positive, default=os.cpu_count() or 1, metavar="N",
                    help="runs trained at once, one process each (default: %(default)s = CPU count)")
     p.add_argument("--force", action="store_true", help="retrain runs even if cached")

@@ -41,6 +41,8 @@ def test_help_everywhere(command: list[str], repro_main) -> None:
         (["run", "fig7", "--seeds", "-1"], "argument --seeds: must be a whole number >= 1, got '-1'"),
         (["run", "all", "fig5"], "'all' already names every figure; give it alone, not with fig5"),
         (["run", "fig12", "--no-train", "--force"], "--no-train trains nothing, so there is nothing for --force"),
+        (["run", "fig7", "--only", "IML*"], "--only IML*: no run is named so (`repro list fig7` names the runs"),
+        (["run", "fig5", "--profile", "adapted", "--only", "*_s3"], "`repro list fig5 --profile adapted` names"),
         (["plot"], "the following arguments are required: FIG"),
         (["plot", "fig5", "all"], "'all' already names every figure; give it alone, not with fig5"),
         (["plot", "fig5", "fig77"], "unknown figure 'fig77' (did you mean 'fig7'?)"),
@@ -132,6 +134,17 @@ def test_corrupt_run_is_reported_others_still_train_and_force_retrains(tmp_path:
     forced = repro("run", str(spec), "--smoke", "--seeds", "1", "--force")
     assert forced.returncode == 0, forced.stdout + forced.stderr
     assert json.loads((seed0 / "meta.json").read_text())["status"] == "complete"
+
+
+def test_only_trains_the_runs_it_names(tmp_path: Path, repro) -> None:
+    spec = tmp_path / "only.toml"
+    spec.write_text(SPEC.format(steps=1024))
+    seed0, seed1 = (run_dir(c) for c in expand(load_spec(str(spec)), smoke=True, seeds=2))
+    result = repro("run", str(spec), "--smoke", "--seeds", "2", "--only", "*_s1_smoke", "--jobs", "1")
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "start       only/INL_kb0.5_biped_stepping_s1_smoke" in result.stdout and "1 runs: 1 trained" in result.stdout
+    assert json.loads((seed1 / "meta.json").read_text())["status"] == "complete"
+    assert not seed0.exists() and "_s0_smoke" not in result.stdout, "a run --only does not name was started"
 
 
 def test_a_run_locked_elsewhere_is_skipped_with_the_holders_pid(tmp_path: Path, repro, hold_lock) -> None:
