@@ -154,6 +154,23 @@ def test_missing_seeds_give_a_provisional_verdict_listing_them(reproduce: bool) 
     assert result.source == "full runs, incomplete: provisional" and result.measures
 
 
+def test_a_complete_figure_that_fails_settles_the_claim_whatever_the_missing_seeds_of_another() -> None:
+    write_curves("fig5", stepping(fail=True))  # complete: INL-RO ends far below INL
+    write_curves("fig6", stepping(fail=False), skip=lambda c: c.method == "IML" and c.seed == 2)
+    result = report.judge(report.CLAIMS[0], {})
+    assert result.verdict == report.NOT_REPRODUCED
+    assert result.source == "full runs, incomplete, but fig5 complete and failing: final"
+    assert result.missing == ["fig6: IML_a1_stepping_s2 (missing)"]
+
+
+def test_a_failing_check_on_an_incomplete_figure_stays_provisional() -> None:
+    write_curves("fig5", stepping(fail=False))
+    write_curves("fig6", stepping(fail=True), skip=lambda c: c.method == "IML" and c.seed == 2)
+    result = report.judge(report.CLAIMS[0], {})
+    assert result.verdict == report.PROVISIONALLY_NOT and result.source == "full runs, incomplete: provisional"
+    assert {c.figure for c in result.checks if c.passed is False} == {"fig6"}  # fig5 holds: nothing is final
+
+
 @pytest.mark.parametrize(
     ("a", "b", "strict", "expected"),
     [

@@ -166,6 +166,7 @@ class Measure:
 class Check:
     rule: str
     passed: bool | None  # None: undecided (it needs steps a curve never reached)
+    figure: str | None = None  # the one figure whose runs alone decide it (None: several figures')
 
 
 @dataclass
@@ -231,9 +232,9 @@ def _claim1(data: dict[str, FigureStats]) -> tuple[list[Measure], list[Check]]:
         ]
         checks += [
             Check(f"{fig}: |final INL - INL-RO| = {_num(abs(diff))} <= {SAME_TOL:g} x span ({_num(SAME_TOL * s.span)})",
-                  abs(diff) <= SAME_TOL * s.span),
+                  abs(diff) <= SAME_TOL * s.span, fig),
             Check(f"{fig}: steps ratio INL-RO / INL = {ratio.text()} in [{SAME_RATIO[0]:.2f}, {SAME_RATIO[1]:.2f}]",
-                  within(ratio, *SAME_RATIO)),
+                  within(ratio, *SAME_RATIO), fig),
         ]
     return measures, checks
 
@@ -252,8 +253,8 @@ def _claim2(data: dict[str, FigureStats]) -> tuple[list[Measure], list[Check]]:
         ]
         checks += _checks(
             Check(f"{fig}: IML-RO - IML = {_num(gap)} >= {MUCH_LOWER:g} x span ({_num(MUCH_LOWER * s.span)})",
-                  gap >= MUCH_LOWER * s.span),
-            ci and Check(f"{fig}: final IML-RO - IML, 95% CI lower bound {_num(ci[0])} > 0", ci[0] > 0),
+                  gap >= MUCH_LOWER * s.span, fig),
+            ci and Check(f"{fig}: final IML-RO - IML, 95% CI lower bound {_num(ci[0])} > 0", ci[0] > 0, fig),
         )
     return measures, checks
 
@@ -271,11 +272,12 @@ def _claim3(data: dict[str, FigureStats]) -> tuple[list[Measure], list[Check]]:
             Measure(f"{fig}: final reward INL - IML-RO", diff, diff_ci),
         ]
         checks += _checks(
-            Check(f"{fig}: steps ratio IML-RO / INL = {ratio.text()} >= {FAR_FEWER:g}", at_least(ratio, FAR_FEWER)),
+            Check(f"{fig}: steps ratio IML-RO / INL = {ratio.text()} >= {FAR_FEWER:g}", at_least(ratio, FAR_FEWER), fig),
             ratio_ci and Check(f"{fig}: steps ratio, 95% CI lower bound {ratio.like(ratio_ci[0]).text()} > 1",
-                               at_least(ratio.like(ratio_ci[0]), 1.0, strict=True)),
-            Check(f"{fig}: final INL - IML-RO = {_num(diff)} > 0", diff > 0),
-            diff_ci and Check(f"{fig}: final INL - IML-RO, 95% CI lower bound {_num(diff_ci[0])} > 0", diff_ci[0] > 0),
+                               at_least(ratio.like(ratio_ci[0]), 1.0, strict=True), fig),
+            Check(f"{fig}: final INL - IML-RO = {_num(diff)} > 0", diff > 0, fig),
+            diff_ci and Check(f"{fig}: final INL - IML-RO, 95% CI lower bound {_num(diff_ci[0])} > 0", diff_ci[0] > 0,
+                              fig),
         )
     if {"fig5", "fig6"} <= set(ratios):
         checks.append(Check(f"quadruped gain larger: ratio fig6 {ratios['fig6'].text()} > fig5 {ratios['fig5'].text()}",
@@ -338,7 +340,7 @@ def _claim5(data: dict[str, FigureStats]) -> tuple[list[Measure], list[Check]]:
                                     f"{budget:,})", float(learned.mean()) if len(learned) else None,
                                     stats.mean_ci(learned), has_ci=len(learned) == len(steps)))
             checks.append(Check(f"{fig} {group.label}: {within} of {len(steps)} seeds learned within {budget:,} steps",
-                                within == len(steps)))
+                                within == len(steps), fig))
     return measures, checks
 
 
@@ -473,8 +475,15 @@ def judge(claim: Claim, cache: dict[tuple[str, bool], Any], profile: str = LITER
     if all(d.complete for d in full.values()):
         return result(full, "full runs", lambda ok: {True: REPRODUCED, None: UNDECIDED}.get(ok, NOT_REPRODUCED))
     if all(d.usable for d in full.values()):
-        return result(full, "full runs, incomplete: provisional",
-                      lambda ok: {True: PROVISIONALLY_REPRODUCED, None: PROVISIONALLY_UNDECIDED}.get(ok, PROVISIONALLY_NOT))
+        provisional = result(full, "full runs, incomplete: provisional",
+                             lambda ok: {True: PROVISIONALLY_REPRODUCED, None: PROVISIONALLY_UNDECIDED}.get(ok, PROVISIONALLY_NOT))
+        # Every check must hold, so one that fails on a complete figure's runs alone is final.
+        settled = sorted({c.figure for c in provisional.checks
+                          if c.passed is False and c.figure and full[c.figure].complete})
+        if settled:
+            provisional.verdict = NOT_REPRODUCED
+            provisional.source = f"full runs, incomplete, but {', '.join(settled)} complete and failing: final"
+        return provisional
     if all(d.complete for d in smoke.values()):
         return result(smoke, "SHORTENED (smoke) runs", lambda ok: SMOKE_ONLY)
     if all(d.usable for d in smoke.values()):
@@ -554,7 +563,9 @@ def _markdown(by_profile: dict[str, list[tuple[Claim, Result]]], figures: list[F
         "## Verdict rules",
         "",
         f"- **{REPRODUCED}**: the full-length runs of every figure the claim uses are complete and every check holds.",
-        f"- **{NOT_REPRODUCED}**: those runs are complete and at least one check fails.",
+        f"- **{NOT_REPRODUCED}**: those runs are complete and at least one check fails; or some runs are missing, but "
+        "a check that one figure's runs alone decide fails on a figure whose runs are all complete, which no missing "
+        "run can change (every check must hold).",
         f"- **{UNDECIDED}**: those runs are complete and no check fails, but at least one (marked [?]) cannot be "
         "decided: it compares steps to threshold, and a curve that never reached the threshold is known only to "
         "need at least its last step (a number written 'or more'); longer runs would decide it.",
