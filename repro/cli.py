@@ -24,7 +24,7 @@ from repro.harness.cache import (
     run_state,
     stale_reason,
 )
-from repro.harness.launch import BACKENDS, launch, live_progress
+from repro.harness.launch import BACKENDS, count_text, launch, live_progress
 from repro.harness.spec import RunConfig, Spec, expand, figure_names, load_spec
 
 
@@ -75,10 +75,10 @@ def _cmd_list(args: argparse.Namespace) -> int:
             print(f"       uses the runs of {', '.join(s.figure for s in spec.sources)}: {len(runs)} runs, {counts}")
             if spec.kind == "adaptation":  # what `repro plot` draws: ranges, measured from done runs
                 measured = sum(map(_lazy("repro.analysis.adaptation").ranges_cached, runs.values()))
-                print(f"       ranges measured for {measured} of {len(runs)} (`repro run {spec.figure}` measures "
-                      "those of done runs)")
+                command = f"repro run {figure}" + (f" --profile {args.profile}" if args.profile else "")
+                print(f"       ranges measured for {measured} of {len(runs)} (`{command}` measures those of done runs)")
             continue
-        print(f"       {len(runs)} runs: {counts}")
+        print(f"       {count_text(len(runs), 'run')}: {counts}")
         for folder, run in runs.items():
             print(f"       {run.name:<44} {_describe(folder, states[folder])}{_failure(states[folder], '         ')}")
         for folder in run_folders(spec.figure):

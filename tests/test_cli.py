@@ -142,7 +142,7 @@ def test_only_trains_the_runs_it_names(tmp_path: Path, repro) -> None:
     seed0, seed1 = (run_dir(c) for c in expand(load_spec(str(spec)), smoke=True, seeds=2))
     result = repro("run", str(spec), "--smoke", "--seeds", "2", "--only", "*_s1_smoke", "--jobs", "1")
     assert result.returncode == 0, result.stdout + result.stderr
-    assert "start       only/INL_kb0.5_biped_stepping_s1_smoke" in result.stdout and "1 runs: 1 trained" in result.stdout
+    assert "start       only/INL_kb0.5_biped_stepping_s1_smoke" in result.stdout and "1 run: 1 trained" in result.stdout
     assert json.loads((seed1 / "meta.json").read_text())["status"] == "complete"
     assert not seed0.exists() and "_s0_smoke" not in result.stdout, "a run --only does not name was started"
 
@@ -192,6 +192,13 @@ def test_an_adaptation_spec_trains_its_source_then_measures_ranges(tmp_path: Pat
     measurement = json.loads((folder.parent.parent / "fig12" / folder.name / "measurement.json").read_text())
     assert measurement["command"][1:] == ["run", str(spec), "--smoke", "--jobs", "1"]
     assert len(measurement["git_commit"]) == 40 and measurement["versions"]["pybullet"] == "3.2.7"
+    assert f"ranges measured for 1 of 1 (`repro run {spec}` measures" in repro("list", str(spec), "--smoke").stdout
+
+
+def test_list_names_the_command_that_measures_an_adaptation_figure_under_its_profile(repro_main) -> None:
+    """The hint is a command that works: the spec as given, with the profile flag, not `fig12_adapted`."""
+    assert "(`repro run fig12 --profile adapted` measures" in repro_main("list", "fig12", "--profile", "adapted").stdout
+    assert "(`repro run fig12` measures" in repro_main("list", "fig12").stdout
 
 
 def test_no_train_takes_cached_runs_and_twins_measures_finished_sources_and_trains_nothing(

@@ -293,7 +293,8 @@ class _Display:
         """The tally; exit code 1 if any run failed, 130 if any was interrupted (with how to resume)."""
         self._stop()
         parts = ", ".join(f"{n} {status}" for status, n in sorted(self.counts.items()))
-        print(f"{len(self.runs)} runs: {parts} ({duration_text(time.monotonic() - self.t0)})", file=self.out, flush=True)
+        print(f"{count_text(len(self.runs), 'run')}: {parts} ({duration_text(time.monotonic() - self.t0)})",
+              file=self.out, flush=True)
         if self.counts.get("interrupted"):
             print(f"Interrupted. Resume with: {resume_hint}", file=self.out, flush=True)
             return 130
@@ -309,6 +310,11 @@ def live_progress(folder: Path, total: int) -> tuple[int, float, str] | None:
     except (OSError, ValueError, TypeError, KeyError):
         return None
     return steps, speed, duration_text(max(total - steps, 0) / speed) if speed > 0 else "?"
+
+
+def count_text(n: int, noun: str) -> str:
+    """'1 run', '2 runs': a count with its noun in the right number."""
+    return f"{n} {noun}{'' if n == 1 else 's'}"
 
 
 def duration_text(seconds: float) -> str:
