@@ -474,16 +474,22 @@ def judge(claim: Claim, cache: dict[tuple[str, bool], Any], profile: str = LITER
     # Best evidence first: complete full runs, then full runs with a seed per curve, then smoke runs.
     if all(d.complete for d in full.values()):
         return result(full, "full runs", lambda ok: {True: REPRODUCED, None: UNDECIDED}.get(ok, NOT_REPRODUCED))
+    def settled(judged: Result) -> Result | None:
+        """Every check must hold, so one that fails on a complete figure's runs alone is final."""
+        failing = sorted({c.figure for c in judged.checks if c.passed is False and c.figure and full[c.figure].complete})
+        if not failing:
+            return None
+        judged.verdict = NOT_REPRODUCED
+        judged.source = f"full runs, incomplete, but {', '.join(failing)} complete and failing: final"
+        return judged
+
     if all(d.usable for d in full.values()):
         provisional = result(full, "full runs, incomplete: provisional",
                              lambda ok: {True: PROVISIONALLY_REPRODUCED, None: PROVISIONALLY_UNDECIDED}.get(ok, PROVISIONALLY_NOT))
-        # Every check must hold, so one that fails on a complete figure's runs alone is final.
-        settled = sorted({c.figure for c in provisional.checks
-                          if c.passed is False and c.figure and full[c.figure].complete})
-        if settled:
-            provisional.verdict = NOT_REPRODUCED
-            provisional.source = f"full runs, incomplete, but {', '.join(settled)} complete and failing: final"
-        return provisional
+        return settled(provisional) or provisional
+    complete = {f: d for f, d in full.items() if d.complete}
+    if complete and (final := settled(result(complete, "", lambda ok: NOT_YET_RUN))):
+        return final  # a figure without a seed per curve cannot be judged, but a complete one can fail alone
     if all(d.complete for d in smoke.values()):
         return result(smoke, "SHORTENED (smoke) runs", lambda ok: SMOKE_ONLY)
     if all(d.usable for d in smoke.values()):
