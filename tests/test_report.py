@@ -58,9 +58,9 @@ def write_curves(figure: str, curve: Curve, lengths: Callable[[RunConfig], list[
             write_run(config, curve(config), lengths(config))
 
 
-def write_ranges(fail: bool) -> None:
+def write_ranges(fail: bool, skip: Callable[[RunConfig], bool] = lambda c: False) -> None:
     """Fig. 12: walk and level walk 0.3-3, march walk/jump/hop 0.7-1.4, quadruped 0.5-2; fail: hop has no range."""
-    for config in expand(load_spec("fig12")):
+    for config in (c for c in expand(load_spec("fig12")) if not skip(c)):
         if config.gait in NARROW:
             span = (math.nan, math.nan) if fail and config.gait == "biped_hop" else (0.7, 1.4)
         else:
@@ -173,6 +173,23 @@ def test_a_complete_figure_decides_even_when_another_lacks_a_whole_curve(fail: b
     assert result.source == ("full runs, incomplete, but fig5 complete and failing: final" if fail else "none")
     assert "fig6: IML_a1_stepping_s0 (missing)" in result.missing
     assert {c.figure for c in result.checks} == ({"fig5"} if fail else set())
+
+
+@pytest.mark.parametrize(
+    ("fail", "skip", "verdict", "source"),
+    [
+        (True, lambda c: c.gait == "a1_pronk", report.NOT_REPRODUCED,
+         "full runs, incomplete, but fig12 (biped_hop) complete and failing: final"),  # no pronk at all, hop all fail
+        (False, lambda c: c.gait == "a1_pronk", report.NOT_YET_RUN, "none"),
+        (True, lambda c: c.gait == "biped_hop" and c.seed == 2, report.PROVISIONALLY_NOT,  # hop's seed 2 may hold
+         "full runs, incomplete: provisional"),
+    ],
+)
+def test_an_adaptation_gait_whose_seeds_are_all_measured_decides_alone(fail: bool, skip, verdict: str,
+                                                                        source: str) -> None:
+    write_ranges(fail, skip)
+    result = report.judge(report.CLAIMS[5], {})
+    assert (result.verdict, result.source) == (verdict, source)
 
 
 def test_a_failing_check_on_an_incomplete_figure_stays_provisional() -> None:

@@ -180,6 +180,7 @@ class FigureRanges:
     missing: tuple[str, ...]
     commits: tuple[str, ...]
     steps: dict[str, int]
+    unmeasured: frozenset[str] = frozenset()  # gaits with a source run not measured: their checks can wait
 
     @property
     def complete(self) -> bool:
@@ -247,6 +248,7 @@ def load_ranges(spec: Spec, smoke: bool) -> FigureRanges:
     return FigureRanges(
         figure=spec.figure, smoke=smoke, gaits=tuple(dict.fromkeys(c.gait for c in configs)), ranges=tuple(ranges),
         missing=tuple(missing), commits=tuple(sorted(commits)), steps={c.robot: c.steps for c in configs},
+        unmeasured=frozenset(c.gait for c in configs if any(m.startswith(f"{c.name} (") for m in missing)),
     )
 
 

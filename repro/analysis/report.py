@@ -167,6 +167,8 @@ class Check:
     rule: str
     passed: bool | None  # None: undecided (it needs steps a curve never reached)
     figure: str | None = None  # the one figure whose runs alone decide it (None: several figures')
+    # a part of a figure whose runs alone decide it and are all there, e.g. "fig12 biped_hop": a failure is final
+    complete_part: str | None = None
 
 
 @dataclass
@@ -345,10 +347,12 @@ def _claim5(data: dict[str, FigureStats]) -> tuple[list[Measure], list[Check]]:
 
 
 def _widths(data: FigureRanges) -> dict[str, np.ndarray]:
-    """Per gait, per seed: ln(high / low) averaged over both knobs (0 for a knob with no range)."""
+    """Per gait with a measured seed, per seed: ln(high / low) averaged over both knobs (0 for a knob with no range)."""
     out = {}
     for gait in data.gaits:
         seeds = sorted({r.seed for r in data.ranges if r.gait == gait})
+        if not seeds:
+            continue
         out[gait] = np.array([np.mean([_width(r) for r in data.ranges if r.gait == gait and r.seed == seed])
                               for seed in seeds])
     return out
@@ -370,7 +374,8 @@ def _claim6(data: dict[str, FigureRanges]) -> tuple[list[Measure], list[Check]]:
                 measures += [Measure(f"{gait} {knob}: low factor", float(lows.mean()), stats.mean_ci(lows)),
                              Measure(f"{gait} {knob}: high factor", float(highs.mean()), stats.mean_ci(highs))]
             checks.append(Check(f"{gait} {knob}: {len(ok)} of {len(mine)} seeds have a range with low <= 1 <= high, "
-                                "low < high", bool(mine) and len(ok) == len(mine)))
+                                "low < high", bool(mine) and len(ok) == len(mine),
+                                complete_part=None if gait in d.unmeasured else f"{d.figure} {gait}"))
     widths = _widths(d)
     narrow, wide = [widths[g] for g in NARROW if g in widths], [widths[g] for g in WIDE if g in widths]
     if len(narrow) < len(NARROW) or len(wide) < len(WIDE):
@@ -476,20 +481,29 @@ def judge(claim: Claim, cache: dict[tuple[str, bool], Any], profile: str = LITER
         return result(full, "full runs", lambda ok: {True: REPRODUCED, None: UNDECIDED}.get(ok, NOT_REPRODUCED))
     def settled(judged: Result) -> Result | None:
         """Every check must hold, so one that fails on a complete figure's runs alone is final."""
-        failing = sorted({c.figure for c in judged.checks if c.passed is False and c.figure and full[c.figure].complete})
-        if not failing:
+        parts: dict[str, list[str]] = {}  # figure -> its complete parts that fail ([] for the whole figure)
+        for c in judged.checks:
+            if c.passed is False and c.complete_part:
+                figure, part = c.complete_part.split(" ", 1)
+                parts.setdefault(figure, []).append(part)
+            elif c.passed is False and c.figure and full[c.figure].complete:
+                parts.setdefault(c.figure, [])
+        if not parts:
             return None
+        named = [f"{f} ({', '.join(sorted(set(p)))})" if p else f for f, p in sorted(parts.items())]
         judged.verdict = NOT_REPRODUCED
-        judged.source = f"full runs, incomplete, but {', '.join(failing)} complete and failing: final"
+        judged.source = f"full runs, incomplete, but {', '.join(named)} complete and failing: final"
         return judged
 
     if all(d.usable for d in full.values()):
         provisional = result(full, "full runs, incomplete: provisional",
                              lambda ok: {True: PROVISIONALLY_REPRODUCED, None: PROVISIONALLY_UNDECIDED}.get(ok, PROVISIONALLY_NOT))
         return settled(provisional) or provisional
-    complete = {f: d for f, d in full.items() if d.complete}
-    if complete and (final := settled(result(complete, "", lambda ok: NOT_YET_RUN))):
-        return final  # a figure without a seed per curve cannot be judged, but a complete one can fail alone
+    # A figure without a seed per curve cannot be judged, but a complete one can fail alone, and so can
+    # the gaits of an adaptation figure whose sources are all measured.
+    judgeable = {f: d for f, d in full.items() if d.complete or isinstance(d, FigureRanges)}
+    if judgeable and (final := settled(result(judgeable, "", lambda ok: NOT_YET_RUN))):
+        return final
     if all(d.complete for d in smoke.values()):
         return result(smoke, "SHORTENED (smoke) runs", lambda ok: SMOKE_ONLY)
     if all(d.usable for d in smoke.values()):
@@ -570,8 +584,9 @@ def _markdown(by_profile: dict[str, list[tuple[Claim, Result]]], figures: list[F
         "",
         f"- **{REPRODUCED}**: the full-length runs of every figure the claim uses are complete and every check holds.",
         f"- **{NOT_REPRODUCED}**: those runs are complete and at least one check fails; or some runs are missing, but "
-        "a check that one figure's runs alone decide fails on a figure whose runs are all complete, which no missing "
-        "run can change (every check must hold).",
+        "a check that one figure's runs alone decide fails on a figure whose runs are all complete (or, for an "
+        "adaptation figure, on a gait whose seeds are all measured), which no missing run can change (every check "
+        "must hold), even where another figure lacks a whole curve.",
         f"- **{UNDECIDED}**: those runs are complete and no check fails, but at least one (marked [?]) cannot be "
         "decided: it compares steps to threshold, and a curve that never reached the threshold is known only to "
         "need at least its last step (a number written 'or more'); longer runs would decide it.",
