@@ -15,7 +15,7 @@ from repro.analysis import report
 from repro.analysis.plots import SeedCurve
 from repro.harness.spec import RunConfig, expand, load_spec
 
-NARROW = {"biped_march_walk", "biped_jump", "biped_hop"}
+NARROW = {"march_walk", "jump", "hop"}  # the biped motions with narrower ranges, whatever the robot's table
 Curve = Callable[[RunConfig], list[float]]
 
 
@@ -52,19 +52,21 @@ def survives(fail_gait: str | None) -> Callable[[RunConfig], list[float]]:
 
 
 def write_curves(figure: str, curve: Curve, lengths: Callable[[RunConfig], list[float] | None] = lambda c: None,
-                 smoke: bool = False, skip: Callable[[RunConfig], bool] = lambda c: False) -> None:
-    for config in expand(load_spec(figure), smoke=smoke):
+                 smoke: bool = False, skip: Callable[[RunConfig], bool] = lambda c: False,
+                 profile: str | None = None) -> None:
+    for config in expand(load_spec(figure, profile), smoke=smoke):
         if not skip(config):
             write_run(config, curve(config), lengths(config))
 
 
-def write_ranges(fail: bool, skip: Callable[[RunConfig], bool] = lambda c: False) -> None:
+def write_ranges(fail: bool, skip: Callable[[RunConfig], bool] = lambda c: False, profile: str | None = None) -> None:
     """Fig. 12: walk and level walk 0.3-3, march walk/jump/hop 0.7-1.4, quadruped 0.5-2; fail: hop has no range."""
-    for config in (c for c in expand(load_spec("fig12")) if not skip(c)):
-        if config.gait in NARROW:
-            span = (math.nan, math.nan) if fail and config.gait == "biped_hop" else (0.7, 1.4)
+    for config in (c for c in expand(load_spec("fig12", profile)) if not skip(c)):
+        motion = config.gait.removeprefix(f"{config.robot}_")
+        if config.robot != "a1" and motion in NARROW:
+            span = (math.nan, math.nan) if fail and motion == "hop" else (0.7, 1.4)
         else:
-            span = (0.3, 3.0) if config.robot == "biped" else (0.5, 2.0)
+            span = (0.3, 3.0) if config.robot != "a1" else (0.5, 2.0)
         write_range(config, span, span)
 
 
@@ -124,6 +126,17 @@ def test_every_claim_not_reproduced_on_curves_built_against_it() -> None:
     assert any("markedly slower" in rule for rule in failing[4])
     assert failing[5] == ["fig8 biped_hop: 0 of 3 seeds learned within 1,000,000 steps"]
     assert "biped_hop amplitude: 0 of 3 seeds have a range with low <= 1 <= high, low < high" in failing[6]
+
+
+def test_gait_claims_judge_the_adapted_biped_by_its_motions() -> None:
+    """Under `adapted` the biped is torsion_biped (torsion_biped_hop, ...): the same budget and the same
+    narrow/wide motions as the paper's biped."""
+    for figure in ("fig8", "fig9"):
+        write_curves(figure, lambda c: ramp(rows(c), 1000, 4, start=50, seed=c.seed), survives(None), profile="adapted")
+    write_ranges(fail=False, profile="adapted")
+    five, six = (report.judge(report.CLAIMS[n], {}, "adapted") for n in (4, 5))
+    assert "fig8 torsion_biped_hop: 3 of 3 seeds learned within 1,000,000 steps" in [c.rule for c in five.checks]
+    assert (five.verdict, six.verdict) == (report.REPRODUCED, report.REPRODUCED), [c.rule for c in six.checks]
 
 
 def test_kb_claim_fails_when_small_k_b_converges_as_high(tmp_path: Path) -> None:

@@ -31,6 +31,7 @@ from repro.errors import ReproError
 from repro.files import atomic_write_text
 from repro.harness.cache import run_folders
 from repro.harness.spec import LITERAL, Spec, figure_names, load_profiles, load_spec
+from repro.sim.robots import load_robot
 
 THRESHOLD_FRACTION = 0.8  # threshold = lowest start + 80% of the way to the best final reward
 SAME_TOL = 0.10  # "almost the same": final rewards within 10% of the figure's reward span
@@ -40,9 +41,13 @@ FAR_FEWER = 1.5  # "far fewer steps": the other method needs at least 1.5x as ma
 SLOWER = 1.5  # Fig. 7 "markedly slower": at least 1.5x the steps of k_b 0.5 and 1
 EARLY_FRACTION = 0.1  # Fig. 7 "fast at first": reward at 10% of the training steps
 LEARNED_EP_LEN = 950.0  # of 1000 steps: the robot survives (nearly) the full episode
-BUDGETS = {"biped": 1_000_000, "a1": 3_000_000}  # paper Sec. V.B: steps within which every gait is learned
-NARROW = ("biped_march_walk", "biped_jump", "biped_hop")  # paper Sec. V.C: narrower adaptation ranges
-WIDE = ("biped_walk", "biped_level_walk")
+# paper Sec. V.B: steps within which every gait is learned, by the robot's number of feet (any biped's
+# table, torsion_biped's too, gets the biped's budget)
+BUDGETS = {2: 1_000_000, 4: 3_000_000}
+# paper Sec. V.C: the biped's motions (a gait's name after its robot's: torsion_biped_hop is a hop) whose
+# adaptation ranges are narrower, and those they are narrower than
+NARROW = ("march_walk", "jump", "hop")
+WIDE = ("walk", "level_walk")
 
 REPRODUCED, NOT_REPRODUCED, NOT_YET_RUN, SMOKE_ONLY = "reproduced", "not reproduced", "not yet run", "smoke only"
 # full-length runs with at least one complete seed per curve, but not all seeds yet
@@ -333,7 +338,7 @@ def _claim5(data: dict[str, FigureStats]) -> tuple[list[Measure], list[Check]]:
     measures, checks = [], []
     for fig, s in data.items():
         for group in s.runs.groups:
-            budget = BUDGETS[group.configs[0].robot]
+            budget = BUDGETS[len(load_robot(group.configs[0].robot).feet)]
             baseline = float(s.groups[group.label].start.mean())
             steps = [learned_step(seed, s.runs.window, baseline) for seed in group.seeds]
             within = sum(x is not None and x <= budget for x in steps)
@@ -377,9 +382,12 @@ def _claim6(data: dict[str, FigureRanges]) -> tuple[list[Measure], list[Check]]:
                                 "low < high", bool(mine) and len(ok) == len(mine),
                                 complete_part=None if gait in d.unmeasured else f"{d.figure} {gait}"))
     widths = _widths(d)
-    narrow, wide = [widths[g] for g in NARROW if g in widths], [widths[g] for g in WIDE if g in widths]
+    robot_of = {r.gait: r.robot for r in d.ranges}
+    motion = {g: g.removeprefix(f"{robot_of[g]}_") for g in widths if len(load_robot(robot_of[g]).feet) == 2}
+    narrow = [widths[g] for m in NARROW for g in motion if motion[g] == m]
+    wide = [widths[g] for m in WIDE for g in motion if motion[g] == m]
     if len(narrow) < len(NARROW) or len(wide) < len(WIDE):
-        checks.append(Check(f"fig12 sources include {', '.join(NARROW + WIDE)}", False))
+        checks.append(Check(f"fig12 sources include the biped's {', '.join(NARROW + WIDE)}", False))
         return measures, checks
     diff = float(np.mean([w.mean() for w in wide]) - np.mean([w.mean() for w in narrow]))
     def wide_minus_narrow(*g: np.ndarray) -> np.ndarray:  # each gait's seeds resampled on their own
@@ -435,7 +443,7 @@ CLAIMS = (
           f"{LEARNED_EP_LEN:g} of 1000 steps (it survives the episode) and its smoothed reward exceeds the gait's "
           "baseline: the mean first logged reward, i.e. the untrained policy (feedforward plus near-zero random "
           "feedback), since no feedforward-only evaluation is cached. Reproduced if every seed of every gait has "
-          f"learned within {BUDGETS['biped']:,} (biped) / {BUDGETS['a1']:,} (quadruped) steps.", _claim5),
+          f"learned within {BUDGETS[2]:,} (biped) / {BUDGETS[4]:,} (quadruped) steps.", _claim5),
     Claim(6, "Every gait has a feasible adaptation range; biped march walk, jump and hop have narrower ones.",
           "Sec. V.C; Fig. 12: for all gaits a feasible range exists (as low as 0.2, as high as 4); biped march "
           "walking, jumping and hopping have smaller ranges.", ("fig12",),
