@@ -380,7 +380,7 @@ def _claim6(data: dict[str, FigureRanges]) -> tuple[list[Measure], list[Check]]:
                              Measure(f"{gait} {knob}: high factor", float(highs.mean()), stats.mean_ci(highs))]
             checks.append(Check(f"{gait} {knob}: {len(ok)} of {len(mine)} seeds have a range with low <= 1 <= high, "
                                 "low < high", bool(mine) and len(ok) == len(mine),
-                                complete_part=None if gait in d.unmeasured else f"{d.figure} {gait}"))
+                                complete_part=None if gait in d.unmeasured else f"fig12 {gait}"))
     widths = _widths(d)
     robot_of = {r.gait: r.robot for r in d.ranges}
     motion = {g: g.removeprefix(f"{robot_of[g]}_") for g in widths if len(load_robot(robot_of[g]).feet) == 2}
