@@ -245,10 +245,11 @@ def load_ranges(spec: Spec, smoke: bool) -> FigureRanges:
             missing.append(f"{config.name} (corrupt {RANGE_FILE} or {CONFIG_FILE}: {exc})")
             continue
         commits.add(run_commit(source) or "no meta.json")
+    measured = {(r.gait, r.seed) for r in ranges}
     return FigureRanges(
         figure=spec.figure, smoke=smoke, gaits=tuple(dict.fromkeys(c.gait for c in configs)), ranges=tuple(ranges),
         missing=tuple(missing), commits=tuple(sorted(commits)), steps={c.robot: c.steps for c in configs},
-        unmeasured=frozenset(c.gait for c in configs if any(m.startswith(f"{c.name} (") for m in missing)),
+        unmeasured=frozenset(c.gait for c in configs if (c.gait, c.seed) not in measured),
     )
 
 

@@ -172,7 +172,7 @@ class Check:
     rule: str
     passed: bool | None  # None: undecided (it needs steps a curve never reached)
     figure: str | None = None  # the one figure whose runs alone decide it (None: several figures')
-    # a part of a figure whose runs alone decide it and are all there, e.g. "fig12 biped_hop": a failure is final
+    # the part of `figure` (a Fig. 12 gait) whose runs alone decide it, when they are all there: a failure is final
     complete_part: str | None = None
 
 
@@ -380,7 +380,7 @@ def _claim6(data: dict[str, FigureRanges]) -> tuple[list[Measure], list[Check]]:
                              Measure(f"{gait} {knob}: high factor", float(highs.mean()), stats.mean_ci(highs))]
             checks.append(Check(f"{gait} {knob}: {len(ok)} of {len(mine)} seeds have a range with low <= 1 <= high, "
                                 "low < high", bool(mine) and len(ok) == len(mine),
-                                complete_part=None if gait in d.unmeasured else f"fig12 {gait}"))
+                                "fig12", None if gait in d.unmeasured else gait))
     widths = _widths(d)
     robot_of = {r.gait: r.robot for r in d.ranges}
     motion = {g: g.removeprefix(f"{robot_of[g]}_") for g in widths if len(load_robot(robot_of[g]).feet) == 2}
@@ -491,11 +491,10 @@ def judge(claim: Claim, cache: dict[tuple[str, bool], Any], profile: str = LITER
         """Every check must hold, so one that fails on a complete figure's runs alone is final."""
         parts: dict[str, list[str]] = {}  # figure -> its complete parts that fail ([] for the whole figure)
         for c in judged.checks:
-            if c.passed is False and c.complete_part:
-                figure, part = c.complete_part.split(" ", 1)
-                parts.setdefault(figure, []).append(part)
-            elif c.passed is False and c.figure and full[c.figure].complete:
+            if c.passed is False and c.figure and full[c.figure].complete:
                 parts.setdefault(c.figure, [])
+            elif c.passed is False and c.figure and c.complete_part:
+                parts.setdefault(c.figure, []).append(c.complete_part)
         if not parts:
             return None
         named = [f"{f} ({', '.join(sorted(set(p)))})" if p else f for f, p in sorted(parts.items())]
