@@ -118,6 +118,38 @@ def test_a_worker_whose_launcher_is_killed_stops_its_run_cleanly_and_exits(tmp_p
     assert 0 < run_state(folder).resumes_at < 102400, "it resumes from its checkpoint"
 
 
+def test_a_run_whose_worker_dies_fails_alone_and_the_rerun_resumes_it(tmp_path: Path, repro) -> None:
+    """Each run has a fresh process of its own, though all fork from one server that imported the
+    libraries: kill -9 of one run's worker (as a segfault or the OOM killer would end it) fails that
+    run alone, the other run of the launch finishes, and a rerun resumes from the checkpoint."""
+    spec = tmp_path / "die.toml"
+    spec.write_text(SPEC.format(steps=8192))
+    victim, other = (run_dir(c) for c in expand(load_spec(str(spec)), smoke=True, seeds=2))
+    runner = subprocess.Popen(
+        [sys.executable, "-m", "repro.cli", "run", str(spec), "--smoke", "--seeds", "2", "--jobs", "2"], cwd=ROOT,
+        env=dict(os.environ, PYTHONPATH=str(ROOT)), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not all((folder / name).exists() for folder in (victim, other) for name in ("ckpt/state.json", "meta.json")):
+        assert time.monotonic() < deadline and runner.poll() is None, "no checkpoint of both runs"
+        time.sleep(0.05)
+    pid, other_pid = (json.loads((folder / "meta.json").read_text())["pid"] for folder in (victim, other))
+    assert len({pid, other_pid, runner.pid}) == 3
+    os.kill(pid, signal.SIGKILL)
+    out, err = runner.communicate(timeout=300)
+
+    assert runner.returncode == 1, out + err
+    failed = next(line for line in out.splitlines() if line.startswith("FAILED"))
+    assert victim.name.rsplit("-", 1)[0] in failed and "worker process died" in failed and "rerun to resume" in failed
+    assert json.loads((other / "meta.json").read_text())["status"] == "complete"
+    checkpoint = json.loads((victim / "ckpt" / "state.json").read_text())["timesteps"]
+    assert 1024 <= checkpoint < 8192 and run_state(victim).state == "partial"
+
+    resumed = repro("run", str(spec), "--smoke", "--seeds", "2", "--jobs", "2")
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    assert f"resuming at {checkpoint:,} steps" in resumed.stdout and "1 cache hit" in resumed.stdout
+    assert run_state(victim).state == "done"
+
+
 def test_corrupt_run_is_reported_others_still_train_and_force_retrains(tmp_path: Path, repro) -> None:
     spec = tmp_path / "corrupt.toml"
     spec.write_text(SPEC.format(steps=1024))

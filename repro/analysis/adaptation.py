@@ -186,29 +186,31 @@ def evaluate_run(config: RunConfig) -> Path | None:
     return out
 
 
+def _init_evaluator() -> None:
+    from repro.harness.worker import single_torch_thread
+
+    single_torch_thread()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def evaluate_runs(configs: list[RunConfig], jobs: int) -> Iterator[tuple[RunConfig, Path | None]]:
     """evaluate_run for each config, `jobs` source runs at a time, yielded in the configs' order.
 
     Each evaluation is a few dozen serial episodes of one policy, so source runs are the
-    parallelism: one spawned process per job, one torch thread each, like training runs. The
-    workers are born with SIGINT ignored: Ctrl-C is the parent's, which kills them (a range is
-    written atomically at the end of its evaluation, so a killed one leaves nothing behind).
+    parallelism: one process per job, one torch thread each, started like training runs'. The
+    workers ignore SIGINT: Ctrl-C is the parent's, which kills them (a range is written
+    atomically at the end of its evaluation, so a killed one leaves nothing behind).
     Cached ranges and unfinished sources are answered here, without starting a process."""
     work = [i for i, config in enumerate(configs) if _needs_evaluation(config)]
     if jobs == 1 or len(work) <= 1:
         for config in configs:
             yield config, evaluate_run(config)
         return
-    from repro.harness.worker import single_torch_thread
+    from repro.harness.worker import worker_context
 
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:  # spawn-context workers start on submit, inheriting the ignored SIGINT
-        pool = ProcessPoolExecutor(min(jobs, len(work)), mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=single_torch_thread)
-        futures = {i: pool.submit(evaluate_run, configs[i]) for i in work}
-    finally:
-        signal.signal(signal.SIGINT, previous)
+    pool = ProcessPoolExecutor(min(jobs, len(work)), mp_context=worker_context(), initializer=_init_evaluator)
     try:
+        futures = {i: pool.submit(evaluate_run, configs[i]) for i in work}
         for i, config in enumerate(configs):
             yield config, futures[i].result() if i in futures else evaluate_run(config)
     except BaseException:  # Ctrl-C, a failed evaluation, or the caller stopped early

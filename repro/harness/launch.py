@@ -1,9 +1,9 @@
 """Run many RunConfigs: skip cached ones, resume partial ones, show live progress, survive failures.
 
-Each run trains in a process of its own (spawned, one torch thread) that holds the run's lock for
-its whole life and records the attempt in meta.json. One process per run means a run that crashes
-hard (segfault, out of memory) takes down only itself. The backend is the seam where another way
-of running workers (a Ray cluster) plugs in: anything with submit / release / shutdown.
+Each run trains in a fresh process of its own (one torch thread; see worker_context) that holds the
+run's lock for its whole life and records the attempt in meta.json. One process per run means a run
+that crashes hard (segfault, out of memory) takes down only itself. The backend is the seam where
+another way of running workers (a Ray cluster) plugs in: anything with submit / release / shutdown.
 """
 
 import multiprocessing
@@ -32,7 +32,7 @@ from repro.harness.cache import (
     run_state,
 )
 from repro.harness.spec import RunConfig
-from repro.harness.worker import RunRequest, init_worker, meta_base, train_request
+from repro.harness.worker import RunRequest, init_worker, meta_base, train_request, worker_context
 
 if TYPE_CHECKING:
     from rich.progress import Progress, TaskID
@@ -50,13 +50,15 @@ class Backend(Protocol):
 
 
 class LocalBackend:
-    """One spawned single-worker pool per run on this machine."""
+    """One single-worker pool per run on this machine."""
 
     def __init__(self) -> None:
         self._pools: dict[Future, ProcessPoolExecutor] = {}
+        self._takes_ctrl_c = signal.getsignal(signal.SIGINT) is not signal.SIG_IGN  # not a background job's
 
     def submit(self, request: RunRequest) -> Future:
-        pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), initializer=init_worker)
+        pool = ProcessPoolExecutor(1, mp_context=worker_context(), initializer=init_worker,
+                                   initargs=(self._takes_ctrl_c,))
         future = pool.submit(train_request, request)
         self._pools[future] = pool
         return future

@@ -52,7 +52,6 @@ from repro.harness.worker import (
     cpu_model,
     init_worker,
     now,
-    on_sigint,
     settle,
     train_one,
 )
@@ -112,8 +111,7 @@ def _train_task(config_dict: dict[str, Any], folder_name: str, shipped: dict[str
     and train_one may point this process's stdout/stderr at the run's log. No retries: a retry
     would restart from the checkpoint first shipped, while a rerun resumes from the last one.
     """
-    init_worker()
-    signal.signal(signal.SIGINT, on_sigint)  # the stop from the driver arrives as a simulated SIGINT
+    init_worker(takes_ctrl_c=True)  # the stop from the driver arrives as a simulated SIGINT
     config = RunConfig.from_dict(config_dict)
     host = socket.gethostname()
     mine = key_ingredients(config)

@@ -6,6 +6,8 @@ train, record complete / diverged / failed / interrupted), and the facts about t
 checkout that every run's meta.json records.
 """
 
+import functools
+import multiprocessing
 import os
 import platform
 import shutil
@@ -56,6 +58,35 @@ LAUNCHER_POLL_S = 1.0
 ORPHAN_GRACE_S = 120.0  # for an orphaned worker's run to finish its checkpoint and meta.json writes
 
 
+# What a run's process imports (torch, stable-baselines3, PyBullet; torch.optim's first optimizer
+# imports torch._dynamo): about 3.5 s of CPU, more than a smoke run trains, paid once per launch.
+WORKER_PRELOAD = ["repro.harness.worker", "repro.rl.train", "repro.rl.online", "torch._dynamo"]
+
+
+@functools.cache
+def worker_context() -> multiprocessing.context.BaseContext:
+    """Fresh worker processes forked from a server that imported WORKER_PRELOAD once, where the
+    platform has one (Linux, macOS); spawned elsewhere. The server ignores Ctrl-C, and so does
+    each of its workers until init_worker says otherwise."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    from multiprocessing import forkserver
+
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(WORKER_PRELOAD)
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server inherits it: Ctrl-C is the launcher's
+    try:
+        forkserver.ensure_running()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    # Wait here for the imports, where a Ctrl-C leaves nothing behind, not in a pool's first start,
+    # which it would cut after the server has taken the work: that worker then finds the pool gone.
+    ready = context.Process(target=os.getpid)
+    ready.start()
+    ready.join()
+    return context
+
+
 def single_torch_thread() -> None:
     """One BLAS/torch thread in this process: processes are the parallelism (on 2 cores torch's
     default threading made small-MLP PPO several times slower)."""
@@ -66,22 +97,28 @@ def single_torch_thread() -> None:
     torch.set_num_threads(1)
 
 
-def init_worker() -> None:
-    """One BLAS/torch thread per run (runs are the parallelism); Ctrl-C and SIGTERM handled by
-    on_sigint; a watchdog stops the worker when its launcher dies."""
+def init_worker(takes_ctrl_c: bool = True) -> None:
+    """One BLAS/torch thread per run (runs are the parallelism); SIGTERM, and Ctrl-C unless the
+    launcher ignores it (as a background job does), handled by on_sigint; a watchdog stops the
+    worker when its launcher dies."""
     single_torch_thread()
-    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:  # nohup-style launches stay immune
-        signal.signal(signal.SIGINT, on_sigint)
+    signal.signal(signal.SIGINT, on_sigint if takes_ctrl_c else signal.SIG_IGN)
     signal.signal(signal.SIGTERM, on_sigint)
     threading.Thread(target=_exit_with_launcher, args=(os.getppid(),), daemon=True).start()
 
 
-def _exit_with_launcher(launcher: int) -> None:
+def _exit_with_launcher(parent: int) -> None:
     """A launcher killed with kill -9 forwards no Ctrl-C, and its orphaned worker would train on,
     then wait for work forever (holding ~1 GB): stop the run as Ctrl-C does, let it record that
-    in meta.json, and exit."""
-    while os.getppid() == launcher:
-        time.sleep(LAUNCHER_POLL_S)
+    in meta.json, and exit. A local worker's launcher is multiprocessing's parent process (the OS
+    parent of a forkserver's worker is the server, which outlives the launcher while a worker
+    lives); a Ray task's is its raylet, the OS parent."""
+    launcher = multiprocessing.parent_process()
+    if launcher is not None:
+        launcher.join()  # returns once the launcher's end of their pipe is closed
+    else:
+        while os.getppid() == parent:
+            time.sleep(LAUNCHER_POLL_S)
     os.kill(os.getpid(), signal.SIGTERM)
     worker_idle.wait(ORPHAN_GRACE_S)
     os._exit(130)
