@@ -26,9 +26,7 @@ import platform
 import tempfile
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from datetime import datetime, timezone
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +36,7 @@ from repro import paths
 from repro.files import atomic_write_text, csv_text, read_curve
 from repro.harness.cache import library_versions
 from repro.harness.spec import PPO_CHOICES, load_ppo_defaults
-from repro.harness.worker import git_state, single_torch_thread
+from repro.harness.worker import git_state, single_torch_thread, worker_pool
 
 ROBOT_FIGURES = {"a1": "fig6", "biped": "fig5"}  # the stepping figures: INL run of each robot
 
@@ -113,8 +111,8 @@ def _train_worker(robot_name: str, iterations: int, seed: int, precision: str) -
 
 
 def _parallel(fn: Callable[..., tuple], arg_lists: list[tuple]) -> list[tuple]:
-    """One process per argument tuple, running side by side; their results in order."""
-    with ProcessPoolExecutor(len(arg_lists), mp_context=get_context("spawn")) as pool:
+    """One fresh process per argument tuple, running side by side; their results in order."""
+    with worker_pool(len(arg_lists)) as pool:
         return list(pool.map(fn, *zip(*arg_lists)))
 
 

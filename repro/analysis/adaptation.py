@@ -10,10 +10,8 @@ cached beside the range: results/fig12/<source run folder>/{episodes.csv, range.
 with measurement.json saying which code, command and libraries measured it.
 """
 
-import multiprocessing
 import signal
 from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -206,16 +204,9 @@ def evaluate_runs(configs: list[RunConfig], jobs: int) -> Iterator[tuple[RunConf
         for config in configs:
             yield config, evaluate_run(config)
         return
-    from repro.harness.worker import worker_context
+    from repro.harness.worker import worker_pool
 
-    pool = ProcessPoolExecutor(min(jobs, len(work)), mp_context=worker_context(), initializer=_init_evaluator)
-    try:
+    with worker_pool(min(jobs, len(work)), initializer=_init_evaluator) as pool:
         futures = {i: pool.submit(evaluate_run, configs[i]) for i in work}
         for i, config in enumerate(configs):
             yield config, futures[i].result() if i in futures else evaluate_run(config)
-    except BaseException:  # Ctrl-C, a failed evaluation, or the caller stopped early
-        pool.shutdown(wait=False, cancel_futures=True)
-        for worker in multiprocessing.active_children():
-            worker.terminate()
-        raise
-    pool.shutdown()

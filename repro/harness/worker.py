@@ -6,6 +6,7 @@ train, record complete / diverged / failed / interrupted), and the facts about t
 checkout that every run's meta.json records.
 """
 
+import contextlib
 import functools
 import multiprocessing
 import os
@@ -18,6 +19,8 @@ import sys
 import threading
 import time
 import traceback
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -85,6 +88,22 @@ def worker_context() -> multiprocessing.context.BaseContext:
     ready.start()
     ready.join()
     return context
+
+
+@contextlib.contextmanager
+def worker_pool(processes: int, initializer: Callable[[], None] | None = None) -> Iterator[ProcessPoolExecutor]:
+    """A pool of worker_context processes for work that needs no checkpoint (measurements): a block
+    that ends in an exception (a Ctrl-C, which those workers ignore, a failure, or a consumer that
+    stops early) terminates the workers instead of waiting for their work to finish."""
+    pool = ProcessPoolExecutor(processes, mp_context=worker_context(), initializer=initializer)
+    try:
+        yield pool
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        for worker in multiprocessing.active_children():
+            worker.terminate()
+        raise
+    pool.shutdown()
 
 
 def single_torch_thread() -> None:
