@@ -16,6 +16,7 @@ pandas < 3, so these few lines are the glue. At 3 seeds those bootstrap CIs are 
 seeds' range: the report shows them as description, never as the ground of a verdict.
 """
 
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -47,7 +48,8 @@ def welch_ci(a: np.ndarray, b: np.ndarray, level: float = CI_LEVEL, axis: int = 
         return np.full((2, *np.shape(a.mean(axis=axis))), np.nan)
     diff = a.mean(axis=axis) - b.mean(axis=axis)
     spread = a.var(axis=axis, ddof=1) + b.var(axis=axis, ddof=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # constant samples: handled below, they give the point
         ci = sps.ttest_ind(a, b, equal_var=False, axis=axis).confidence_interval(level)
     low, high = np.asarray(ci.low, dtype=float), np.asarray(ci.high, dtype=float)
     return np.array([np.where(spread == 0, diff, low), np.where(spread == 0, diff, high)])
