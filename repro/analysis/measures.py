@@ -53,6 +53,12 @@ def flight_pct(t: Trajectory) -> float:
     return 100.0 * float(np.mean(~np.asarray(t.contact, dtype=bool).any(axis=1)))
 
 
+def min_foot_air_pct(t: Trajectory) -> float:
+    """Share of steps off the ground of the foot that is off it least (%): 0 when one foot never lifts
+    (standing still), 30-48% for the stepping feedforward."""
+    return 100.0 * float(np.min(np.mean(~np.asarray(t.contact, dtype=bool), axis=0)))
+
+
 def touchdowns(t: Trajectory) -> list[tuple[int, int]]:
     """(step, foot) of every touchdown after at least MIN_AIR_STEPS steps in the air, in time order."""
     contact = np.asarray(t.contact, dtype=bool)
@@ -89,6 +95,7 @@ MEASURES = {  # name in the claims file and replay CSV -> (function, what it is)
     "distance_m": (distance_m, "base displacement along the episode's own heading (m)"),
     "foot_lift_cm": (foot_lift_cm, "mean over feet of the foot's height range, 95th - 5th percentile (cm)"),
     "flight_pct": (flight_pct, "share of steps with no foot on the ground (%)"),
+    "min_foot_air_pct": (min_foot_air_pct, "share of steps in the air of the least-lifted foot (%)"),
     "touchdown_hz": (touchdown_hz, "touchdowns per second of the foot that steps least (Hz)"),
     "alternation": (alternation, "share of touchdowns following another foot's (0-1)"),
 }

@@ -1,0 +1,165 @@
+"""Behaviour checks of the claims file on replays (results/replays/), and Fig. 12's adaptation ranges.
+
+A figure's replays come from results/replays/<figure>_v2.csv where `repro replay FIG --behaviour` wrote
+it (several episodes per policy from varied starts, deterministic and with the policy's own noise;
+the checks use the deterministic ones), else from the single-episode <figure>.csv (one deterministic
+episode from the fixed start, distance along x). Figures whose policies are not committed keep only
+that older file. A row counts only if the replay's .json names the run with the key it has now.
+"""
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from repro import paths
+from repro.analysis import adaptation
+from repro.analysis.claims import BehaviourCheck, ClaimsFile
+from repro.analysis.judge import Bound, CheckResult, Contrast, judged, undecided
+from repro.analysis.plots import FigureRanges, FigureRuns, Group
+from repro.files import POLICY_FILE, read_json
+from repro.harness.cache import run_dir, run_key
+from repro.sim.robots import load_robot
+
+PART = "behaviour"
+V2, V1 = "_v2", ""
+DETERMINISTIC = "deterministic"
+
+
+@dataclass(frozen=True)
+class Replays:
+    """One figure's replayed episodes by run name (deterministic ones only) and where they come from."""
+
+    figure: str
+    episodes: dict[str, list[dict[str, str]]]
+    feedforward: dict[str, list[dict[str, str]]]  # by gait curve name ("<gait> feedforward alone")
+    source: str  # the file, and what its episodes are
+    stale: tuple[str, ...] = ()
+
+
+def replay_file(figure: str, version: str) -> Path:
+    return paths.results_dir() / "replays" / f"{figure}{version}.csv"
+
+
+def load_replays(figure: str, runs: FigureRuns) -> Replays | None:
+    """The newest replay file of a figure, keeping the rows whose run has the key it has now."""
+    for version in (V2, V1):
+        path = replay_file(figure, version)
+        if not path.is_file() or not path.with_suffix(".json").is_file():
+            continue
+        recorded = read_json(path.with_suffix(".json")).get("runs", {})
+        rows = list(csv.DictReader(path.open(newline="", encoding="utf-8")))
+        rows = [r for r in rows if r.get("actions", DETERMINISTIC) == DETERMINISTIC]
+        configs = {c.name: c for g in runs.groups for c in g.configs}
+        episodes, stale = {}, []
+        for row in rows:
+            config = configs.get(row["run"])
+            if config is None:
+                continue
+            if recorded.get(row["run"], {}).get("key") != run_key(config):
+                stale.append(row["run"])
+                continue
+            episodes.setdefault(row["run"], []).append(row)
+        feedforward = {}
+        for row in rows:
+            if row["run"] == "feedforward alone":
+                feedforward.setdefault(row["curve"], []).append(row)
+        kept = all((run_dir(c) / POLICY_FILE).is_file() for c in configs.values())
+        what = ("several episodes per policy from varied starts" if version == V2 else
+                "1 episode per policy from the fixed start, distance along x" +
+                ("" if kept else "; the policies are not committed, so this older replay is all there is"))
+        return Replays(figure, episodes, feedforward, f"{path.name} ({what})", tuple(dict.fromkeys(stale)))
+    return None
+
+
+def motion(group: Group) -> str:
+    """A curve's motion: its gait's name after its robot's (torsion_biped_walk -> walk)."""
+    config = group.configs[0]
+    return config.gait.removeprefix(f"{config.robot}_")
+
+
+def _groups_named(runs: FigureRuns, name: str) -> list[Group]:
+    return [g for g in runs.groups if g.label == name or (runs.curve_by == "gait" and motion(g) == name)]
+
+
+def curves_beyond_bound(check: BehaviourCheck, figure: str, runs: FigureRuns, replays: Replays | None,
+                        claims: ClaimsFile) -> list[CheckResult]:
+    """Each named curve's seed mean of the measure (a seed: the mean of its replayed episodes) against
+    the check's fixed bound, by the three-way rule over seeds."""
+    s, out = claims.settings, []
+    for name in check.curves:
+        groups = _groups_named(runs, name)
+        what = f"{figure} {name}: {check.measure}"
+        if not groups:
+            continue  # a figure without this curve (fig9 has no walk): the check is about the other figure
+        if replays is None:
+            out.append(undecided(PART, what, check.words, f"no replay of {figure} (results/replays/)", s.sensitivity,
+                                 figure))
+            continue
+        group = groups[0]
+        values, lacking = [], False
+        for config in group.configs:
+            rows = replays.episodes.get(config.name, [])
+            if rows and check.measure not in rows[0]:
+                lacking = True
+            elif rows and all(r[check.measure] != "" for r in rows):
+                values.append(float(np.mean([float(r[check.measure]) for r in rows])))
+        if lacking:
+            out.append(undecided(PART, what, check.words, f"{replays.source.split(' ')[0]} has no {check.measure} "
+                                 "column: replay the figure again", s.sensitivity, figure))
+            continue
+        ff = next((rows for curve, rows in replays.feedforward.items() if curve.startswith(group.configs[0].gait + " ")),
+                  None)
+        beside = f"; feedforward alone {float(np.mean([float(r[check.measure]) for r in ff])):.3g}" if ff and \
+            check.measure in ff[0] else ""
+        stale = sum(c.name in replays.stale for c in group.configs)
+        stale_note = f"; {stale} replayed runs are other runs than the cached ones (keys differ): not used" \
+            if stale else ""
+        note = f"{len(values)} of {len(group.configs)} seeds replayed{stale_note}; {replays.source}{beside}"
+        if not values:
+            out.append(undecided(PART, what, check.words, note, s.sensitivity, figure))
+            continue
+        contrast = Contrast((np.array(values),), (1.0,))
+        out.append(judged(PART, what, check.words, contrast, Bound(check.side, check.bound, check.bound), s.level,
+                          s.most_seeds, s.sensitivity, note, figure))
+    return out
+
+
+def _width(low: float, high: float, feasible: bool) -> float:
+    return float(np.log(high / low)) if feasible else 0.0
+
+
+def ranges_feasible_and_narrower(check: BehaviourCheck, data: FigureRanges, claims: ClaimsFile) -> list[CheckResult]:
+    """Every measured gait, knob and seed has a range (low <= 1 <= high, low < high): a count, it holds or
+    fails seed by seed (undecided while a gait's sources are not all measured); and the biped's wide motions'
+    mean ln(high / low) exceeds the narrow ones' (a contrast of the gaits' seed means, Welch-Satterthwaite)."""
+    s, out, figure = claims.settings, [], data.figure
+    for gait in data.gaits:
+        for knob in adaptation.KNOBS:
+            mine = [r for r in data.ranges if r.gait == gait and r.knob == knob]
+            ok = sum(r.feasible for r in mine)
+            what = f"{gait} {knob}: {ok} of {len(mine)} measured seeds have a feasible range"
+            result = "fails" if ok < len(mine) else "holds" if mine and gait not in data.unmeasured else "undecided"
+            note = "" if result != "undecided" else "sources not all measured"
+            out.append(CheckResult(PART, what, check.words, float(ok), None, None, result,
+                                   dict.fromkeys(s.sensitivity, result), None, note, figure))
+    widths: dict[str, np.ndarray] = {}
+    for gait in data.gaits:
+        seeds = sorted({r.seed for r in data.ranges if r.gait == gait})
+        if seeds:
+            widths[gait] = np.array([np.mean([_width(r.low, r.high, r.feasible) for r in data.ranges
+                                              if r.gait == gait and r.seed == seed]) for seed in seeds])
+    robot_of = {r.gait: r.robot for r in data.ranges}
+    bipeds = {g: g.removeprefix(f"{robot_of[g]}_") for g in widths if len(load_robot(robot_of[g]).feet) == 2}
+    wide = [widths[g] for g, m in bipeds.items() if m in check.wide]
+    narrow = [widths[g] for g, m in bipeds.items() if m in check.narrow]
+    what = f"ln-width {' & '.join(check.wide)} minus {' & '.join(check.narrow)}"
+    if len(wide) < len(check.wide) or len(narrow) < len(check.narrow):
+        return out + [undecided(PART, what, check.words, "not every motion has a measured range", s.sensitivity,
+                                figure)]
+    weights = [1 / len(wide)] * len(wide) + [-1 / len(narrow)] * len(narrow)
+    contrast = Contrast(tuple(wide + narrow), tuple(weights))
+    bound = Bound("above", claims.degrees.model_dump()[check.degree])
+    return out + [judged(PART, what, check.words, contrast, bound, s.level, s.most_seeds, s.sensitivity,
+                         figure=figure)]
