@@ -308,6 +308,22 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _replay_behaviour(replay: ModuleType, specs: list[Spec], args: argparse.Namespace) -> int:
+    """`repro replay FIG --behaviour`: the multi-episode replays the report's behaviour checks read."""
+    settings = _lazy("repro.analysis.claims").load_claims().replays
+    episodes = args.episodes or settings.episodes
+    for spec in specs:
+        print(f"{spec.figure}{' (SHORTENED smoke runs)' if args.smoke else ''}: {episodes} episodes per policy, "
+              f"deterministic and with its own noise, from starts varied by up to {settings.start_spread_rad:g} rad "
+              "per joint, and each gait's feedforward alone", flush=True)
+        rows, sources, missing = replay.replay_behaviour(spec, args.smoke, episodes, settings.start_spread_rad,
+                                                         say=lambda line: print(f"  {line}", flush=True))
+        for name in missing:
+            print(f"not replayed: {name}")
+        print(f"wrote {replay.write_behaviour(spec, args.smoke, rows, sources, episodes, settings.start_spread_rad)}")
+    return 0
+
+
 def _cmd_replay(args: argparse.Namespace) -> int:
     replay = _lazy("repro.analysis.replay")
     specs = _specs(args.figures, args.profile)
@@ -318,12 +334,14 @@ def _cmd_replay(args: argparse.Namespace) -> int:
             raise ReproError(f"{spec.path}: kind 'online': its policies learned on one robot that is never reset; "
                              "film one with `repro render GAIT --policy RUN/policy.zip --seconds 3.3 [--mp4]`")
         replay.check_replayable(spec)
-        replay.check_nothing_lost(spec, expand(spec, smoke=args.smoke), args.smoke, args.noise)
+        replay.check_nothing_lost(spec, expand(spec, smoke=args.smoke), args.smoke, args.noise, args.behaviour)
+    if args.behaviour:
+        return _replay_behaviour(replay, specs, args)
     for spec in specs:
         actions = "exploration noise, the policy's own std" if args.noise else "deterministic: the policy's mean"
         print(f"{spec.figure}{' (SHORTENED smoke runs)' if args.smoke else ''}: each policy replayed ({actions}), "
               "and each gait's feedforward alone", flush=True)
-        replays, missing = replay.replay_figure(spec, args.smoke, args.episodes, args.noise,
+        replays, missing = replay.replay_figure(spec, args.smoke, args.episodes or 1, args.noise,
                                                 say=lambda line: print(f"  {line}", flush=True))
         for line in replay.summary(replays):
             print(line)
@@ -455,10 +473,14 @@ def _parser() -> argparse.ArgumentParser:
                             "alone: episode length, return, distance (results/replays/)")
     p.add_argument("figures", nargs="+", metavar="FIG", help="curves figures or spec files ('all': every curves figure)")
     p.add_argument("--smoke", action="store_true", help="the spec's shortened runs (labelled as such)")
-    p.add_argument("--episodes", type=_positive, default=1, metavar="N",
-                   help="episodes per policy, reset seeds 0..N-1 (default: %(default)s; the start is deterministic, "
-                        "so more only differ with --noise)")
+    p.add_argument("--episodes", type=_positive, metavar="N",
+                   help="episodes per policy, reset seeds 0..N-1 (default: 1; with --behaviour, claims.toml's; "
+                        "the start is deterministic without --behaviour, so more only differ with --noise)")
     p.add_argument("--noise", action="store_true", help="actions drawn as training explores, not the mean")
+    p.add_argument("--behaviour", action="store_true",
+                   help="the behaviour replays the report judges: per policy N episodes (default: repro/data/"
+                        "claims.toml [replays]) deterministic and with its own noise, from varied starts, beside "
+                        "the feedforward alone (results/replays/FIG_v2.csv)")
     _add_profile(p)
     p.set_defaults(handler=_cmd_replay)
 

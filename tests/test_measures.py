@@ -30,7 +30,7 @@ def scripted(steps: int = STEPS, speed: float = 0.0, heading_deg: float = 0.0, s
 def test_standing_still_has_no_lift_no_flight_no_steps_and_goes_nowhere() -> None:
     m = measure_all(scripted())
     assert m == {"length": 1000.0, "distance_m": 0.0, "foot_lift_cm": 0.0, "flight_pct": 0.0,
-                 "touchdown_hz": 0.0, "alternation": pytest.approx(np.nan, nan_ok=True)}
+                 "min_foot_air_pct": 0.0, "touchdown_hz": 0.0, "alternation": pytest.approx(np.nan, nan_ok=True)}
 
 
 def test_stepping_in_place_alternates_at_the_step_frequency() -> None:
@@ -42,6 +42,7 @@ def test_stepping_in_place_alternates_at_the_step_frequency() -> None:
     # the 95th percentile of a sine bump swinging 40% of the time is near its top: 0.05 m -> ~4.9 cm
     assert 4.5 < m["foot_lift_cm"] <= 5.0
     assert m["distance_m"] == 0.0 and m["length"] == 1000.0
+    assert m["min_foot_air_pct"] == pytest.approx(40.0, abs=0.5)  # each foot swings 40% of the period
 
 
 def test_walking_is_measured_along_its_own_heading_not_the_initial_x() -> None:

@@ -111,9 +111,17 @@ class Claim(Table):
         return tuple(dict.fromkeys(f for c in (*self.reward, *self.behaviour) for f in c.figures))
 
 
+class Replays(Table):
+    """How `repro replay FIG --behaviour` replays each policy for the behaviour checks."""
+
+    episodes: Annotated[int, Within(1, 100)]
+    start_spread_rad: Annotated[float, Within(0.0, 0.5)]
+
+
 class ClaimsFile(Table):
     degrees: Degrees
     settings: Settings
+    replays: Replays
     claims: Annotated[list[Claim], Field(min_length=1)]
 
     @field_validator("claims")

@@ -10,14 +10,16 @@ negative, so that a shorter episode pays more.
 """
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from repro.analysis.measures import Trajectory, measure_all
 from repro.errors import ReproError
 from repro.rl.policy import DEFAULT_RUN, load_policy, run_settings
 from repro.sim.env import InstructionEnv
+from repro.sim.robots import CONTROL_DT_S
 
 UNTRAINED = DEFAULT_RUN  # --noise without a policy: INL at k_b 0.5, as every INL run starts
 
@@ -36,13 +38,21 @@ class Episode:
     min_foot_air_pct: float  # the share of steps off the ground of the foot that is off it least: 0 = one foot never lifts
     mean_joint_error_deg: float  # |theta - theta_ref| averaged over joints and steps: tracks the reference or not
     end_yaw_deg: tuple[float, float]  # body yaw and mean foot yaw at the end: feet turned with the body = slip
+    measures: dict[str, float] = field(default_factory=dict)  # repro.analysis.measures of its trajectory
 
 
-def run_episode(env: InstructionEnv, act: Callable[[np.ndarray], np.ndarray], seed: int = 0) -> Episode:
-    """One episode of `env` from reset(seed) with actions act(observation)."""
+def run_episode(env: InstructionEnv, act: Callable[[np.ndarray], np.ndarray], seed: int = 0,
+                start_spread_rad: float = 0.0) -> Episode:
+    """One episode of `env` from reset(seed) with actions act(observation); with a start spread, from the
+    reset pose with every joint moved by up to that much (repro.sim.start, seeded by `seed`)."""
     obs, info = env.reset(seed=seed)
+    if start_spread_rad:
+        from repro.sim.start import vary_start
+
+        obs, info = vary_start(env, seed, start_spread_rad)
     start_x = float(info["base_pos"][0])
     total, length, terms, speeds, tilts, feet, contacts, errors = 0.0, 0, {}, [], [], [], [], []
+    base_xy, yaws = [np.array(info["base_pos"][:2], dtype=float)], []
     while True:
         obs, reward, terminated, truncated, info = env.step(act(obs))
         total += reward
@@ -55,6 +65,8 @@ def run_episode(env: InstructionEnv, act: Callable[[np.ndarray], np.ndarray], se
         feet.append(info["feet_z"])
         contacts.append(info["feet_contact"])
         errors.append(np.degrees(np.abs(info["theta"] - info["theta_ref"])).mean())
+        base_xy.append(np.array(info["base_pos"][:2], dtype=float))
+        yaws.append(np.radians(info["rpy_deg"][2]))
         if terminated or truncated:
             break
     roll, pitch, yaw = (float(v) for v in np.mean(tilts, axis=0))
@@ -64,16 +76,19 @@ def run_episode(env: InstructionEnv, act: Callable[[np.ndarray], np.ndarray], se
     flight_pct = 100.0 * float(np.mean(~touching.any(axis=1)))
     min_foot_air_pct = 100.0 * float(np.min(np.mean(~touching, axis=0)))
     feet_yaw = float(np.degrees(np.mean(env.sim.feet_yaw())))
+    trajectory = Trajectory(CONTROL_DT_S, np.array(base_xy), np.array(yaws), heights, touching, bool(terminated))
     return Episode(length, bool(terminated), total, terms, float(np.mean(speeds)),
                    float(info["base_pos"][0]) - start_x, (roll, pitch, yaw), lift_cm, flight_pct, min_foot_air_pct,
-                   float(np.mean(errors)), (float(info["rpy_deg"][2]), feet_yaw))
+                   float(np.mean(errors)), (float(info["rpy_deg"][2]), feet_yaw), measure_all(trajectory))
 
 
 def evaluate(gait: str, policy: Path | None = None, episodes: int = 1, noise: bool = False,
-             max_steps: int | None = None, std: float | None = None, k_b: float | None = None) -> list[Episode]:
+             max_steps: int | None = None, std: float | None = None, k_b: float | None = None,
+             start_spread_rad: float = 0.0) -> list[Episode]:
     """`episodes` episodes (reset seeds 0, 1, ...) of the gait, deterministic unless `noise`;
     `std` and `k_b` set the untrained policy's exploration std (default: the initial std of
-    ppo.toml) and feedback bound (default 0.5): how much its noise moves the robot."""
+    ppo.toml) and feedback bound (default 0.5): how much its noise moves the robot. With a start
+    spread, episode i starts from the reset pose moved by up to that much per joint (seed i)."""
     for flag, value, why in (("--std", std, "exploration noise"), ("--kb", k_b, "feedback bound")):
         if value is not None and (policy is not None or not noise):
             raise ReproError(f"{flag} {value:g} is the untrained policy's {why}: it needs --noise and no --policy "
@@ -101,7 +116,7 @@ def evaluate(gait: str, policy: Path | None = None, episodes: int = 1, noise: bo
         else:
             def act(obs: np.ndarray) -> np.ndarray:
                 return np.zeros(env.action_space.shape)
-        return [run_episode(env, act, seed=seed) for seed in range(episodes)]
+        return [run_episode(env, act, seed, start_spread_rad) for seed in range(episodes)]
     finally:
         env.close()
 

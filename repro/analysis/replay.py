@@ -17,12 +17,15 @@ import numpy as np
 
 from repro import paths
 from repro.analysis.evaluate import Episode, evaluate
+from repro.analysis.measures import MEASURES
 from repro.errors import ReproError
 from repro.files import POLICY_FILE, atomic_write_json, atomic_write_text, csv_text, read_json
 from repro.harness.cache import policy_unavailable, run_commit, run_dir, run_key
 from repro.harness.spec import RunConfig, Spec, expand
 
 FEEDFORWARD = "feedforward alone"
+BEHAVIOUR_SUFFIX = "_v2"
+BEHAVIOUR_COLUMNS = ("curve", "run", "seed", "actions", "start", "fell", "return", *MEASURES, "joint_error_deg")
 COLUMNS = ("curve", "run", "seed", "episode", "length", "fell", "return", "return_per_step", "distance_m",
            "speed_m_s", "roll_deg", "pitch_deg", "yaw_deg", "foot_lift_cm", "flight_pct", "min_foot_air_pct",
            "joint_error_deg")
@@ -54,10 +57,15 @@ def output_path(spec: Spec, smoke: bool, noise: bool) -> Path:
     return paths.results_dir() / "replays" / f"{spec.figure}{'_smoke' if smoke else ''}{'_noise' if noise else ''}.csv"
 
 
-def check_nothing_lost(spec: Spec, configs: list[RunConfig], smoke: bool, noise: bool) -> None:
+def behaviour_path(spec: Spec, smoke: bool) -> Path:
+    """results/replays/<figure>[_smoke]_v2.csv: the multi-episode replays the behaviour checks read."""
+    return paths.results_dir() / "replays" / f"{spec.figure}{'_smoke' if smoke else ''}{BEHAVIOUR_SUFFIX}.csv"
+
+
+def check_nothing_lost(spec: Spec, configs: list[RunConfig], smoke: bool, noise: bool, behaviour: bool = False) -> None:
     """Refuse to rewrite a replay CSV that holds a run which can no longer be replayed here (its policy.zip
     is not kept) but is still the same run by key: the new file would drop its only record."""
-    record = output_path(spec, smoke, noise).with_suffix(".json")
+    record = (behaviour_path(spec, smoke) if behaviour else output_path(spec, smoke, noise)).with_suffix(".json")
     if not record.is_file():
         return
     try:
@@ -144,4 +152,56 @@ def write(spec: Spec, replays: list[Replay], smoke: bool, noise: bool) -> Path:
         "runs": sources,
     })
     atomic_write_text(out, csv_text(rows, COLUMNS))
+    return out
+
+
+def replay_behaviour(spec: Spec, smoke: bool, episodes: int, spread_rad: float,
+                     say: Callable[[str], None] = lambda line: None) -> tuple[list[dict], dict[str, dict], list[str]]:
+    """The behaviour replays: each gait's feedforward alone, then every complete run's policy, deterministic
+    and with its own noise, `episodes` episodes each from starts varied by up to `spread_rad` per joint
+    (episode i from seed i: the same starts for every policy). Returns the rows, the runs' keys and
+    commits, and the runs left out with their state."""
+    check_replayable(spec)
+    configs = expand(spec, smoke=smoke)
+    check_nothing_lost(spec, configs, smoke, False, behaviour=True)
+    rows, sources, missing = [], {}, []
+
+    def add(curve: str, run: str, seed: int | str, actions: str, played: list[Episode]) -> None:
+        for start, e in enumerate(played):
+            rows.append({"curve": curve, "run": run, "seed": seed, "actions": actions, "start": start,
+                         "fell": e.fell, "return": e.episode_return, **e.measures,
+                         "joint_error_deg": e.mean_joint_error_deg})
+        say(f"{run if run != FEEDFORWARD else curve} ({actions}): lengths {', '.join(str(e.length) for e in played)}")
+
+    for gait in dict.fromkeys(c.gait for c in configs):
+        add(f"{gait} {FEEDFORWARD}", FEEDFORWARD, "", "deterministic",
+            evaluate(gait, episodes=episodes, start_spread_rad=spread_rad))
+    for config in configs:
+        folder = run_dir(config)
+        unavailable = policy_unavailable(folder)
+        if unavailable is not None:
+            missing.append(f"{config.name} ({unavailable})")
+            continue
+        for noise in (False, True):
+            add(curve_name(config), config.name, config.seed, "noise" if noise else "deterministic",
+                evaluate(config.gait, folder / POLICY_FILE, episodes, noise, start_spread_rad=spread_rad))
+        sources[config.name] = {"key": run_key(config), "git_commit": run_commit(folder)}
+    return rows, sources, missing
+
+
+def write_behaviour(spec: Spec, smoke: bool, rows: list[dict], sources: dict[str, dict], episodes: int,
+                    spread_rad: float) -> Path:
+    """results/replays/<figure>[_smoke]_v2.csv, one row per episode, and its .json (what was replayed, how)."""
+    from repro.harness.worker import meta_base
+
+    out = behaviour_path(spec, smoke)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(out.with_suffix(".json"), {
+        **meta_base(), "spec": str(spec.path), "smoke": smoke, "version": 2, "episodes": episodes,
+        "start_spread_rad": spread_rad,
+        "actions": "per policy: deterministic (the policy's mean) and noise (its own std); feedforward alone: "
+                   "deterministic; episode i starts from the reset pose moved by U(-spread, spread) per joint, seed i",
+        "runs": sources,
+    })
+    atomic_write_text(out, csv_text(rows, BEHAVIOUR_COLUMNS))
     return out
