@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from helpers import SPEC
 
-from repro.analysis.replay import COLUMNS, curve_name
+from repro.analysis.replay import BEHAVIOUR_COLUMNS, COLUMNS, curve_name
 from repro.harness.cache import run_dir
 from repro.harness.spec import expand, load_spec
 
@@ -75,6 +75,28 @@ def test_replay_plays_each_finished_policy_beside_the_feedforward_and_keeps_the_
     (tmp_path / "policy.zip").rename(policy)
     assert repro("replay", str(spec), "--smoke", results=results).returncode == 0
     assert out.read_bytes() == kept  # the same episode again: replays are deterministic
+
+    # the behaviour replays: per policy 2 episodes from varied starts, deterministic and noisy, beside the feedforward
+    done = repro("replay", str(spec), "--smoke", "--behaviour", "--episodes", "2", results=results)
+    assert done.returncode == 0, done.stderr
+    v2 = results / "replays" / "study_smoke_v2.csv"
+    assert f"wrote {v2}" in done.stdout and "not replayed: INL_kb0.5_biped_stepping_s1_smoke (missing)" in done.stdout
+    rows = list(csv.DictReader(v2.open()))
+    assert tuple(rows[0]) == BEHAVIOUR_COLUMNS
+    assert [(r["run"], r["actions"], r["start"]) for r in rows] == [
+        ("feedforward alone", "deterministic", "0"), ("feedforward alone", "deterministic", "1"),
+        (seed0.name, "deterministic", "0"), (seed0.name, "deterministic", "1"),
+        (seed0.name, "noise", "0"), (seed0.name, "noise", "1")]
+    ff = rows[:2]
+    # the stepping feedforward steps in place from either start: up 1000 steps, each foot in the air ~48%,
+    # 1.2 touchdowns per second per foot, left and right in turn
+    assert [r["length"] for r in ff] == ["1000.0", "1000.0"] and ff[0]["return"] != ff[1]["return"]
+    assert all(float(r["min_foot_air_pct"]) > 40 and float(r["touchdown_hz"]) == pytest.approx(1.2, abs=0.1)
+               and float(r["alternation"]) > 0.9 for r in ff)
+    meta = json.loads(v2.with_suffix(".json").read_text())
+    assert (meta["version"], meta["episodes"], meta["start_spread_rad"]) == (2, 2, 0.05)
+    assert set(meta["runs"]) == {seed0.name} and meta["runs"][seed0.name]["key"] == json.loads(
+        out.with_suffix(".json").read_text())["runs"][seed0.name]["key"]
 
 
 def test_replay_of_a_derived_figure_names_its_sources(repro) -> None:
