@@ -16,7 +16,7 @@ import numpy as np
 from repro import paths
 from repro.analysis import adaptation
 from repro.analysis.claims import BehaviourCheck, ClaimsFile
-from repro.analysis.judge import Bound, CheckResult, Contrast, judged, undecided
+from repro.analysis.judge import Bound, CheckResult, Contrast, judged, number_text, undecided
 from repro.analysis.plots import FigureRanges, FigureRuns, Group
 from repro.files import POLICY_FILE, read_json
 from repro.harness.cache import run_dir, run_key
@@ -29,12 +29,12 @@ DETERMINISTIC = "deterministic"
 
 @dataclass(frozen=True)
 class Replays:
-    """One figure's replayed episodes by run name (deterministic ones only) and where they come from."""
+    """One figure's replayed episodes by run name (deterministic ones only) and the file each run's came from."""
 
     figure: str
     episodes: dict[str, list[dict[str, str]]]
+    source_of: dict[str, str]  # run name -> the file and what its episodes are
     feedforward: dict[str, list[dict[str, str]]]  # by gait curve name ("<gait> feedforward alone")
-    source: str  # the file, and what its episodes are
     stale: tuple[str, ...] = ()
 
 
@@ -42,35 +42,51 @@ def replay_file(figure: str, version: str) -> Path:
     return paths.results_dir() / "replays" / f"{figure}{version}.csv"
 
 
+def _describe(path: Path, version: str, kept: bool) -> str:
+    if version == V2:
+        return f"{path.name} (several episodes per policy from varied starts)"
+    return f"{path.name} (1 episode per policy from the fixed start, distance along x" + \
+        ("" if kept else "; the policies are not committed, so this older replay is all there is") + ")"
+
+
 def load_replays(figure: str, runs: FigureRuns) -> Replays | None:
-    """The newest replay file of a figure, keeping the rows whose run has the key it has now."""
+    """Each run's episodes from the first replay file that holds it with the key it has now: the figure's
+    own multi-episode file, then its literal figure's (a profile shares runs with it by key), then the
+    older single-episode files in the same order."""
+    configs = {c.name: c for g in runs.groups for c in g.configs}
+    kept = all((run_dir(c) / POLICY_FILE).is_file() for c in configs.values())
+    literal = figure.split("_")[0]
+    episodes: dict[str, list[dict[str, str]]] = {}
+    source_of: dict[str, str] = {}
+    feedforward: dict[str, list[dict[str, str]]] = {}
+    stale: list[str] = []
+    found = False
     for version in (V2, V1):
-        path = replay_file(figure, version)
-        if not path.is_file() or not path.with_suffix(".json").is_file():
-            continue
-        recorded = read_json(path.with_suffix(".json")).get("runs", {})
-        rows = list(csv.DictReader(path.open(newline="", encoding="utf-8")))
-        rows = [r for r in rows if r.get("actions", DETERMINISTIC) == DETERMINISTIC]
-        configs = {c.name: c for g in runs.groups for c in g.configs}
-        episodes, stale = {}, []
-        for row in rows:
-            config = configs.get(row["run"])
-            if config is None:
+        for name in dict.fromkeys((figure, literal)):
+            path = replay_file(name, version)
+            if not path.is_file() or not path.with_suffix(".json").is_file():
                 continue
-            if recorded.get(row["run"], {}).get("key") != run_key(config):
-                stale.append(row["run"])
-                continue
-            episodes.setdefault(row["run"], []).append(row)
-        feedforward = {}
-        for row in rows:
-            if row["run"] == "feedforward alone":
-                feedforward.setdefault(row["curve"], []).append(row)
-        kept = all((run_dir(c) / POLICY_FILE).is_file() for c in configs.values())
-        what = ("several episodes per policy from varied starts" if version == V2 else
-                "1 episode per policy from the fixed start, distance along x" +
-                ("" if kept else "; the policies are not committed, so this older replay is all there is"))
-        return Replays(figure, episodes, feedforward, f"{path.name} ({what})", tuple(dict.fromkeys(stale)))
-    return None
+            found = True
+            recorded = read_json(path.with_suffix(".json")).get("runs", {})
+            rows = [r for r in csv.DictReader(path.open(newline="", encoding="utf-8"))
+                    if r.get("actions", DETERMINISTIC) == DETERMINISTIC]
+            mine: dict[str, list[dict[str, str]]] = {}
+            alone: dict[str, list[dict[str, str]]] = {}
+            for row in rows:
+                if row["run"] == "feedforward alone":
+                    alone.setdefault(row["curve"], []).append(row)
+                elif row["run"] in configs and row["run"] not in episodes:
+                    if recorded.get(row["run"], {}).get("key") == run_key(configs[row["run"]]):
+                        mine.setdefault(row["run"], []).append(row)
+                    else:
+                        stale.append(row["run"])
+            for run, run_rows in mine.items():
+                episodes[run], source_of[run] = run_rows, _describe(path, version, kept)
+            feedforward = feedforward or alone  # from the first file that has them
+    if not found:
+        return None
+    stale = [run for run in stale if run not in episodes]
+    return Replays(figure, episodes, source_of, feedforward, tuple(dict.fromkeys(stale)))
 
 
 def motion(group: Group) -> str:
@@ -105,18 +121,20 @@ def curves_beyond_bound(check: BehaviourCheck, figure: str, runs: FigureRuns, re
                 lacking = True
             elif rows and all(r[check.measure] != "" for r in rows):
                 values.append(float(np.mean([float(r[check.measure]) for r in rows])))
+        sources = "; ".join(dict.fromkeys(replays.source_of[c.name] for c in group.configs
+                                          if c.name in replays.source_of)) or "no replay of these runs"
         if lacking:
-            out.append(undecided(PART, what, check.words, f"{replays.source.split(' ')[0]} has no {check.measure} "
-                                 "column: replay the figure again", s.sensitivity, figure))
+            out.append(undecided(PART, what, check.words, f"{sources}: no {check.measure} column, replay the figure "
+                                 "with --behaviour", s.sensitivity, figure))
             continue
         ff = next((rows for curve, rows in replays.feedforward.items() if curve.startswith(group.configs[0].gait + " ")),
                   None)
-        beside = f"; feedforward alone {float(np.mean([float(r[check.measure]) for r in ff])):.3g}" if ff and \
+        beside = f"; feedforward alone {number_text(float(np.mean([float(r[check.measure]) for r in ff])))}" if ff and \
             check.measure in ff[0] else ""
         stale = sum(c.name in replays.stale for c in group.configs)
         stale_note = f"; {stale} replayed runs are other runs than the cached ones (keys differ): not used" \
             if stale else ""
-        note = f"{len(values)} of {len(group.configs)} seeds replayed{stale_note}; {replays.source}{beside}"
+        note = f"{len(values)} of {len(group.configs)} seeds replayed{stale_note}; {sources}{beside}"
         if not values:
             out.append(undecided(PART, what, check.words, note, s.sensitivity, figure))
             continue

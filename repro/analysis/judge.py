@@ -63,8 +63,8 @@ class Bound:
 
     def text(self) -> str:
         if self.side is None:
-            return f"within +-{_num(self.value)}"
-        return f"{'>' if self.side == 'above' else '<'} {_num(self.value)}"
+            return f"within +-{number_text(self.value)}"
+        return f"{'>' if self.side == 'above' else '<'} {number_text(self.value)}"
 
 
 def outcome(low: float, high: float, bound: Bound, may_be_higher: bool = False, may_be_lower: bool = False) -> str:
@@ -118,8 +118,8 @@ class CheckResult:
     figure: str | None = None
 
     def text(self) -> str:
-        number = "n/a" if self.estimate is None else _num(self.estimate)
-        ci = "" if self.interval is None else f" [{_num(self.interval[0])}, {_num(self.interval[1])}]"
+        number = "n/a" if self.estimate is None else number_text(self.estimate)
+        ci = "" if self.interval is None else f" [{number_text(self.interval[0])}, {number_text(self.interval[1])}]"
         bound = "" if self.bound is None else f" {self.bound.text()}"
         return f"{self.what} = {number}{ci}{bound}"
 
@@ -172,5 +172,5 @@ def combined(*parts: str | None) -> str:
     return verdict(mapped) or UNDECIDED
 
 
-def _num(x: float) -> str:
+def number_text(x: float) -> str:
     return f"{x:,.0f}" if abs(x) >= 100 else f"{x:.3g}"

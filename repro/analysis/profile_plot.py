@@ -9,7 +9,7 @@ import numpy as np
 
 from repro import paths
 from repro.analysis.intervals import performance_profile
-from repro.analysis.plots import DPI, FigureRuns, _pyplot
+from repro.analysis.plots import DPI, FigureRuns
 from repro.analysis.reward_checks import Curve
 from repro.files import atomic_write_bytes
 
@@ -23,7 +23,11 @@ def profile_path(figure: str) -> Path:
 
 def draw_profile(runs: FigureRuns, curves: dict[str, Curve]) -> bytes:
     """The PNG of one figure's performance profile of final rewards."""
-    plt = _pyplot()
+    import matplotlib
+
+    matplotlib.use("Agg")  # no display: files only
+    import matplotlib.pyplot as plt
+
     finals = {label: c.final for label, c in curves.items() if len(c.final)}
     every = np.concatenate(list(finals.values()))
     pad = 0.05 * max(float(np.ptp(every)), 1.0)
