@@ -27,16 +27,11 @@ def test_align_interpolates_onto_the_common_span() -> None:
 def test_bootstrap_ci_of_identical_values_is_a_point_and_one_seed_has_none() -> None:
     assert stats.mean_ci(np.array([3.0, 3.0, 3.0])) == (3.0, 3.0)
     assert stats.mean_ci(np.array([3.0])) is None
-    assert stats.difference_ci(np.array([5.0, 5.0]), np.array([2.0, 2.0, 2.0])) == (3.0, 3.0)
-    assert stats.ratio_ci(np.array([10.0, 10.0]), np.array([5.0, 5.0])) == (2.0, 2.0)
-    assert stats.difference_ci(np.array([5.0, 5.0]), np.array([2.0])) is None
 
 
 def test_bootstrap_ci_of_two_values_spans_them() -> None:
     # resampled means of {0, 1}: 0 (p 1/4), 0.5 (p 1/2), 1 (p 1/4): the 2.5% and 97.5% quantiles are 0 and 1
     assert stats.mean_ci(np.array([0.0, 1.0])) == (0.0, 1.0)
-    # stratified: b is constant, so mean(a) - mean(b) has the same spread as mean(a)
-    assert stats.difference_ci(np.array([0.0, 1.0]), np.array([4.0, 4.0])) == (-4.0, -3.0)
 
 
 def test_bootstrap_is_reproducible_and_brackets_the_mean() -> None:

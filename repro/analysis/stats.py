@@ -1,7 +1,8 @@
 """The statistics behind the figures and the report, as small pure functions of numpy arrays.
 
-Seeds are few (3 in the specs), so every interval is a percentile bootstrap over seeds with a fixed
-RNG seed: the same caches always give the same report. Comparisons between curves resample each
+Seeds are few (3 in the specs). The figures' bands are a percentile bootstrap over seeds with a fixed
+RNG seed (the same caches always give the same figure); the report's verdicts rest on the t and Welch
+intervals of repro.analysis.intervals instead, which cover honestly at 3 seeds. Comparisons between curves resample each
 curve's seeds independently (a stratified bootstrap, as rliable recommends), never pairing seed 0
 of one method with seed 0 of another, since their seeds share nothing but a number.
 
@@ -94,18 +95,6 @@ def curve_ci(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """Pointwise 95% CI of the seed mean of aligned curves (seeds x grid), for the shaded band."""
     ci = stratified_bootstrap([matrix], lambda a: a.mean(axis=1))
     return None if ci is None else (ci[0], ci[1])
-
-
-def difference_ci(a: np.ndarray, b: np.ndarray) -> Interval | None:
-    """95% CI of mean(a) - mean(b), a and b from independent runs."""
-    ci = stratified_bootstrap([a, b], lambda x, y: x.mean(axis=1) - y.mean(axis=1))
-    return None if ci is None else (float(ci[0]), float(ci[1]))
-
-
-def ratio_ci(a: np.ndarray, b: np.ndarray) -> Interval | None:
-    """95% CI of mean(a) / mean(b) (b > 0, e.g. steps to a threshold)."""
-    ci = stratified_bootstrap([a, b], lambda x, y: x.mean(axis=1) / y.mean(axis=1))
-    return None if ci is None else (float(ci[0]), float(ci[1]))
 
 
 def steps_to_threshold(timesteps: np.ndarray, smoothed: np.ndarray, threshold: float) -> float | None:
