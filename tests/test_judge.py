@@ -45,7 +45,8 @@ def test_seeds_needed_from_the_observed_spread() -> None:
     contrast = Contrast((a, b), (1.0, -1.0))
     result = judge.judged("reward", "a - b", "words", contrast, ABOVE_0, 0.95, 100, [0.5, 2.0])
     assert result.outcome == UNDECIDED and result.interval == pytest.approx((1 - 2.267, 1 + 2.267), abs=1e-3)
-    assert result.seeds == 9 and result.seeds_text(100) == "9 seeds per curve would decide it"
+    assert result.seeds == 9
+    assert result.seeds_text(100) == "9 seeds per curve would decide it (the estimate lies where it holds)"
     assert judge.seeds_needed(contrast, Bound("above", 0.99), 0.95, 100) is None  # 0.01 from the bound: > 100
     assert 100 < judge.seeds_needed(contrast, Bound("above", 0.9), 0.95, 1000) < 1000
 

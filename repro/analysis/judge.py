@@ -116,6 +116,7 @@ class CheckResult:
     seeds: int | None = None  # seeds per curve that would decide it (undecided only); None: more than most
     note: str = ""  # why undecided without seeds (1 seed, censored, no replay), or where the numbers come from
     figure: str | None = None
+    leaning: str = ""  # the outcome at the point estimate: which way those seeds would likely decide it
 
     def text(self) -> str:
         number = "n/a" if self.estimate is None else number_text(self.estimate)
@@ -130,7 +131,9 @@ class CheckResult:
             return self.note
         if self.seeds is None and self.interval[0] == self.interval[1]:
             return "no spread and on the bound: more seeds alike cannot decide it"
-        return f"{self.seeds} seeds per curve would decide it" if self.seeds else f"more than {most} seeds"
+        if not self.seeds:
+            return f"more than {most} seeds"
+        return f"{self.seeds} seeds per curve would decide it (the estimate lies where it {self.leaning})"
 
 
 def judged(part: str, what: str, words: str, contrast: Contrast, bound: Bound, level: float, most: int,
@@ -147,7 +150,9 @@ def judged(part: str, what: str, words: str, contrast: Contrast, bound: Bound, l
     seeds = seeds_needed(contrast, bound, level, most) if result == UNDECIDED and not censored else None
     if result == UNDECIDED and censored:
         note = (note + "; " if note else "") + "censored: a seed never reached the threshold, longer runs decide it"
-    return CheckResult(part, what, words, contrast.estimate, interval, bound, result, sensitivity, seeds, note, figure)
+    leaning = outcome(contrast.estimate, contrast.estimate, bound)
+    return CheckResult(part, what, words, contrast.estimate, interval, bound, result, sensitivity, seeds, note, figure,
+                       leaning)
 
 
 def undecided(part: str, what: str, words: str, note: str, factors: Sequence[float], figure: str | None = None
