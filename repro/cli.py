@@ -308,22 +308,6 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _replay_behaviour(replay: ModuleType, specs: list[Spec], args: argparse.Namespace) -> int:
-    """`repro replay FIG --behaviour`: the multi-episode replays the report's behaviour checks read."""
-    settings = _lazy("repro.analysis.claims").load_claims().replays
-    episodes = args.episodes or settings.episodes
-    for spec in specs:
-        print(f"{spec.figure}{' (SHORTENED smoke runs)' if args.smoke else ''}: {episodes} episodes per policy, "
-              f"deterministic and with its own noise, from starts varied by up to {settings.start_spread_rad:g} rad "
-              "per joint, and each gait's feedforward alone", flush=True)
-        rows, sources, missing = replay.replay_behaviour(spec, args.smoke, episodes, settings.start_spread_rad,
-                                                         say=lambda line: print(f"  {line}", flush=True))
-        for name in missing:
-            print(f"not replayed: {name}")
-        print(f"wrote {replay.write_behaviour(spec, args.smoke, rows, sources, episodes, settings.start_spread_rad)}")
-    return 0
-
-
 def _cmd_replay(args: argparse.Namespace) -> int:
     replay = _lazy("repro.analysis.replay")
     specs = _specs(args.figures, args.profile)
@@ -336,7 +320,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         replay.check_replayable(spec)
         replay.check_nothing_lost(spec, expand(spec, smoke=args.smoke), args.smoke, args.noise, args.behaviour)
     if args.behaviour:
-        return _replay_behaviour(replay, specs, args)
+        replay.behaviour_command(specs, args.smoke, args.episodes)
+        return 0
     for spec in specs:
         actions = "exploration noise, the policy's own std" if args.noise else "deterministic: the policy's mean"
         print(f"{spec.figure}{' (SHORTENED smoke runs)' if args.smoke else ''}: each policy replayed ({actions}), "

@@ -205,3 +205,21 @@ def write_behaviour(spec: Spec, smoke: bool, rows: list[dict], sources: dict[str
     })
     atomic_write_text(out, csv_text(rows, BEHAVIOUR_COLUMNS))
     return out
+
+
+def behaviour_command(specs: list[Spec], smoke: bool, episodes: int | None) -> None:
+    """`repro replay FIG... --behaviour`: each figure's behaviour replays, told as they end, then written
+    (episodes and start spread: repro/data/claims.toml [replays], unless `episodes` is given)."""
+    from repro.analysis.claims import load_claims
+
+    settings = load_claims().replays
+    episodes = episodes or settings.episodes
+    for spec in specs:
+        print(f"{spec.figure}{' (SHORTENED smoke runs)' if smoke else ''}: {episodes} episodes per policy, "
+              f"deterministic and with its own noise, from starts varied by up to {settings.start_spread_rad:g} rad "
+              "per joint, and each gait's feedforward alone", flush=True)
+        rows, sources, missing = replay_behaviour(spec, smoke, episodes, settings.start_spread_rad,
+                                                  say=lambda line: print(f"  {line}", flush=True))
+        for name in missing:
+            print(f"not replayed: {name}")
+        print(f"wrote {write_behaviour(spec, smoke, rows, sources, episodes, settings.start_spread_rad)}")
