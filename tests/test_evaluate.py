@@ -97,3 +97,14 @@ def test_contact_shares_tell_standing_from_stepping() -> None:
     trot = evaluate("a1_trot", max_steps=300)[0]
     assert 40.0 < trot.min_foot_air_pct < 55.0  # duty factor 0.5: every foot swings about half of each cycle
     assert trot.flight_pct < 1.0  # a diagonal pair is always down (the reset's first steps drop onto the ground)
+
+
+def test_varied_starts_differ_by_seed_and_repeat_exactly() -> None:
+    """A start spread moves each joint of the reset pose by a seeded amount: episodes 0 and 1 start apart,
+    and the same call gives the same episodes (replays stay reproducible)."""
+    first = evaluate("biped_stepping", episodes=2, max_steps=200, start_spread_rad=0.05)
+    again = evaluate("biped_stepping", episodes=2, max_steps=200, start_spread_rad=0.05)
+    fixed = evaluate("biped_stepping", episodes=1, max_steps=200)
+    assert [e.episode_return for e in first] == [e.episode_return for e in again]
+    assert first[0].episode_return != first[1].episode_return != fixed[0].episode_return
+    assert first[0].measures == again[0].measures and first[0].measures["length"] == 200.0
