@@ -45,7 +45,7 @@ class Loader:
     def __call__(self, figure: str, smoke: bool, profile: str) -> Data:
         key = (figure, smoke, profile)
         if key not in self.cache:
-            spec = load_spec(figure, None if profile == LITERAL else profile)
+            spec = load_spec(figure, profile)
             self.cache[key] = load_ranges(spec, smoke) if spec.kind == "adaptation" else load_curves(spec, smoke)
         return self.cache[key]
 
@@ -126,7 +126,7 @@ def shared_runs(figure: str, profile: str) -> list[str]:
     so not independent evidence."""
     if profile == LITERAL:
         return []
-    literal = {run_key(c) for c in expand(load_spec(figure))}
+    literal = {run_key(c) for c in expand(load_spec(figure, LITERAL))}
     curves: dict[str, list[bool]] = {}
     for config in expand(load_spec(figure, profile)):
         curves.setdefault(curve_name(config), []).append(run_key(config) in literal)
