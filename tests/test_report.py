@@ -142,8 +142,8 @@ def test_every_claim_reproduced_on_curves_and_replays_built_to_reproduce(capsys:
 
     report.write_report()
     md = (paths.figures_dir() / "REPORT.md").read_text()
-    assert md.count("| reproduced | reproduced | **reproduced** |") == 5  # claims 1-5; claim 6 has no reward part
-    assert "| - | reproduced | **reproduced** |" in md
+    assert md.count("| reproduced | reproduced | **reproduced** |  |") == 5  # claims 1-5; claim 6 has no reward part
+    assert "| - | reproduced | **reproduced** |  |" in md
     assert "![fig5](fig5.png)" in md and "![fig5 performance profile](fig5_profile.png)" in md
     assert (paths.figures_dir() / "fig5_profile.png").read_bytes()[:4] == b"\x89PNG"
     assert "P(INL-RO > INL)" in md and "## Runs shared across profiles" in md
@@ -347,8 +347,8 @@ def test_each_profile_with_runs_gets_its_own_verdicts(tmp_path: Path, monkeypatc
     md = (paths.figures_dir() / "REPORT.md").read_text()
     (claim1,) = [line for line in md.splitlines() if line.startswith("| 1 | INL and INL-RO")]
     # no replays: behaviour undecided, so the literal runs' combined verdict is undecided, the trial's fails
-    assert claim1.endswith("| reproduced | undecided | **undecided** | not reproduced | undecided | "
-                           "**not reproduced** |"), claim1
+    assert claim1.endswith("| reproduced | undecided | **undecided** | replays | not reproduced | undecided | "
+                           "**not reproduced** |  |"), claim1
     assert "#### Claim 1, trial profile" in md and "unused" not in md
     rows = [row for row in csv.DictReader((paths.figures_dir() / "REPORT.csv").open()) if row["claim"] == "1"]
     assert {(row["profile"], row["reward"]) for row in rows} == {("literal", REPRODUCED), ("trial", NOT_REPRODUCED)}

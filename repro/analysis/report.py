@@ -91,6 +91,26 @@ def _check_line(c: CheckResult, most: int) -> str:
     return f"- [{MARKS[c.outcome]}] **{c.outcome}** {c.part}: {_cell(c.text())} (margins {sens}){f'. {extra}' if extra else ''}"
 
 
+def _what_decides(result: ClaimResult, most: int) -> str:
+    """For an undecided claim: what its undecided checks need, together (the most seeds any needs,
+    longer runs, replays)."""
+    if UNDECIDED not in result.combined:
+        return ""
+    seeds, needs = [], []
+    for c in (c for c in result.checks if c.outcome == UNDECIDED):
+        if "censored" in c.note:
+            needs.append("longer runs")
+        elif c.estimate is None:
+            needs.append("replays" if "replay" in c.note else "runs")
+        elif c.interval is None:
+            needs.append("2+ seeds")
+        else:
+            seeds.append(c.seeds or most + 1)
+    if seeds:  # every check must be decided: the one that needs the most seeds sets the number
+        needs.insert(0, f"{max(seeds)} seeds per curve" if max(seeds) <= most else f"more than {most} seeds per curve")
+    return ", ".join(dict.fromkeys(needs))
+
+
 def _figures_inline(result: ClaimResult, load: Loader) -> list[str]:
     """The claim's figures under its profile, and the performance profile of each compared figure."""
     out = []
@@ -156,11 +176,13 @@ def _markdown(by_profile: ByProfile, figures: list[FigureRuns], load: Loader, on
         "",
         "## Summary",
         "",
-        "| # | claim | " + " | ".join(f"{p}: reward | {p}: behaviour | {p}: combined" for p in by_profile) + " |",
-        "|---|---|" + "---|---|---|" * len(by_profile),
+        "| # | claim | " + " | ".join(f"{p}: reward | {p}: behaviour | {p}: combined | {p}: undecided until"
+                                     for p in by_profile) + " |",
+        "|---|---|" + "---|---|---|---|" * len(by_profile),
     ]
+    most = claims.settings.most_seeds
     for i, result in enumerate(by_profile[LITERAL]):
-        cells = "".join(f" {r.reward or '-'} | {r.behaviour or '-'} | **{r.combined}** |"
+        cells = "".join(f" {r.reward or '-'} | {r.behaviour or '-'} | **{r.combined}** | {_what_decides(r, most)} |"
                         for r in (by_profile[p][i] for p in by_profile))
         out.append(f"| {result.claim.number} | {_cell(result.claim.text)} |{cells}")
     if others:
