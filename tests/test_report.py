@@ -147,6 +147,8 @@ def test_every_claim_reproduced_on_curves_and_replays_built_to_reproduce(capsys:
     assert "![fig5](fig5.png)" in md and "![fig5 performance profile](fig5_profile.png)" in md
     assert (paths.figures_dir() / "fig5_profile.png").read_bytes()[:4] == b"\x89PNG"
     assert "P(INL-RO > INL)" in md and "## Runs shared across profiles" in md
+    assert "| curve | seeds | length | distance_m | foot_lift_cm | flight_pct | min_foot_air_pct | touchdown_hz |" in md
+    assert "| IML | 3 | 1,000 | 0.1 | 4 | 0 | 0 | 1.2 | 1 | 2 |" in md  # fig5's replays beside its rewards
     table = list(csv.DictReader((paths.figures_dir() / "REPORT.csv").open()))
     assert {row["claim"] for row in table} == {str(n) for n in range(1, 7)}
     assert {row["combined"] for row in table} == {REPRODUCED}

@@ -15,8 +15,9 @@ import numpy as np
 
 from repro import paths
 from repro.analysis import adaptation
-from repro.analysis.claims import BehaviourCheck, ClaimsFile
+from repro.analysis.claims import REPLAY_ONLY, BehaviourCheck, ClaimsFile
 from repro.analysis.judge import Bound, CheckResult, Contrast, judged, number_text, undecided
+from repro.analysis.measures import MEASURES
 from repro.analysis.plots import FigureRanges, FigureRuns, Group
 from repro.files import POLICY_FILE, read_json
 from repro.harness.cache import run_dir, run_key
@@ -45,7 +46,7 @@ def replay_file(figure: str, version: str) -> Path:
 def _describe(path: Path, version: str, kept: bool) -> str:
     if version == V2:
         return f"{path.name} (several episodes per policy from varied starts)"
-    return f"{path.name} (1 episode per policy from the fixed start, distance along x" + \
+    return f"{path.name} (1 episode per policy from the fixed start, distance along x, foot lift the median over feet" + \
         ("" if kept else "; the policies are not committed, so this older replay is all there is") + ")"
 
 
@@ -181,3 +182,28 @@ def ranges_feasible_and_narrower(check: BehaviourCheck, data: FigureRanges, clai
     bound = Bound("above", claims.degrees.model_dump()[check.degree])
     return out + [judged(PART, what, check.words, contrast, bound, s.level, s.most_seeds, s.sensitivity,
                          figure=figure)]
+
+
+def behaviour_table(runs: FigureRuns) -> list[str]:
+    """A figure's replays as REPORT.md tabulates them beside its rewards: per curve (and each gait's
+    feedforward alone) the seed mean of every measure its replay file has."""
+    replays = load_replays(runs.figure, runs)
+    if replays is None or not replays.episodes:
+        return []
+    every = [r for rows in (*replays.episodes.values(), *replays.feedforward.values()) for r in rows]
+    names = [m for m in (*MEASURES, *REPLAY_ONLY) if all(m in r and r[m] != "" for r in every)]
+
+    def cells(rows_by_seed: list[list[dict[str, str]]]) -> str:
+        return " | ".join(number_text(float(np.mean([np.mean([float(r[m]) for r in rows]) for rows in rows_by_seed])))
+                          for m in names)
+
+    lines = [f"Replays of {runs.figure} ({'; '.join(dict.fromkeys(replays.source_of.values()))}), seed means of "
+             "the deterministic episodes:", "", "| curve | seeds | " + " | ".join(names) + " |",
+             "|---|---|" + "---|" * len(names)]
+    for curve, rows in replays.feedforward.items():
+        lines.append(f"| {curve} | - | {cells([rows])} |")
+    for group in runs.groups:
+        seeds = [replays.episodes[c.name] for c in group.configs if c.name in replays.episodes]
+        if seeds:
+            lines.append(f"| {group.label} | {len(seeds)} | {cells(seeds)} |")
+    return lines + [""]

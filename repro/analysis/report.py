@@ -12,7 +12,7 @@ import io
 from dataclasses import replace
 
 from repro import paths
-from repro.analysis import intervals, profile_plot, reward_checks
+from repro.analysis import behaviour_checks, intervals, profile_plot, reward_checks
 from repro.analysis.claims import ClaimsFile, load_claims
 from repro.analysis.judge import MARKS, UNDECIDED, CheckResult
 from repro.analysis.plots import ONLINE_OUTCOMES, FigureRuns, load_curves, load_online, online_outcome
@@ -223,7 +223,7 @@ def _markdown(by_profile: ByProfile, figures: list[FigureRuns], load: Loader, on
     if figures:
         out += ["## Numbers per figure", ""]
         for runs in figures:
-            out += _figure_table(runs, claims.settings.early_fraction)
+            out += _figure_table(runs, claims.settings.early_fraction) + behaviour_checks.behaviour_table(runs)
     if online:
         out += ["## Online learning without resets (paper Sec. VI.B)", "",
                 "Numbers only: the paper states no measure to judge them by; docs/findings.md holds the "
