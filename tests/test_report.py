@@ -264,6 +264,18 @@ def test_a_complete_figure_that_fails_settles_the_claim_whatever_the_missing_see
     assert result.missing == ["fig6: IML_a1_stepping_s2 (missing)"]
 
 
+@pytest.mark.parametrize("fail", [True, False])
+def test_a_complete_figure_decides_even_when_another_lacks_a_whole_curve(fail: bool) -> None:
+    """fig6 has no IML seed at all (no provisional verdict); a complete, failing fig5 still settles the claim."""
+    write_curves("fig5", stepping(fail=fail))
+    write_curves("fig6", stepping(fail=False), skip=lambda c: c.method == "IML")
+    result = verdicts.judge_claim(load_claims().claims[0], verdicts.Loader())
+    assert result.combined == (NOT_REPRODUCED if fail else verdicts.NOT_YET_RUN)
+    assert result.source == ("full runs, incomplete, but fig5 complete and failing: final" if fail else "none")
+    assert "fig6: IML_a1_stepping_s0 (missing)" in result.missing
+    assert {c.figure for c in result.checks} == ({"fig5"} if fail else set())
+
+
 def test_a_failing_check_on_an_incomplete_figure_stays_provisional() -> None:
     write_curves("fig5", stepping(fail=False))
     write_curves("fig6", stepping(fail=True), skip=lambda c: c.method == "IML" and c.seed == 2)

@@ -57,15 +57,16 @@ def checks_of(claim: Claim, data: dict[str, Data], claims: ClaimsFile, behaviour
     out: list[CheckResult] = []
     for check in claim.reward:
         if check.kind == "gain":
-            out += reward_checks.gain_is_larger(check, {f: numbers[f] for f in check.figures}, claims)
+            if set(check.figures) <= set(data):  # across figures: it waits for all of them
+                out += reward_checks.gain_is_larger(check, {f: numbers[f] for f in check.figures}, claims)
             continue
-        for f in check.figures:
+        for f in (f for f in check.figures if f in data):
             if check.kind == "learned":
                 out += reward_checks.gaits_learned_within_budget(check, data[f].figure, data[f], numbers[f], claims)
             else:
                 out += reward_checks.compare_pairs(check, data[f].figure, numbers[f], claims)
     for check in claim.behaviour:
-        for f in check.figures:
+        for f in (f for f in check.figures if f in data):
             d = data[f]
             if check.kind == "ranges":
                 out += behaviour_checks.ranges_feasible_and_narrower(check, d, claims)
@@ -110,6 +111,15 @@ def judge_claim(claim: Claim, load: Loader, profile: str = LITERAL, claims: Clai
             result.source = f"full runs, incomplete, but {', '.join(sorted({c.figure for c in final}))} complete " \
                             "and failing: final"
         return result
+    complete = {f: d for f, d in full.items() if d.complete}
+    if complete:  # a check failing on a complete figure is final, whatever another figure lacks
+        failing = [c for c in checks_of(claim, complete, claims) if c.outcome == FAILS]
+        if failing:
+            figures = ", ".join(sorted({c.figure or "" for c in failing}))
+            result = _finish(ClaimResult(claim, profile, f"full runs, incomplete, but {figures} complete and "
+                                         "failing: final", missing=missing, commits=commits), failing, factors)
+            result.combined = NOT_REPRODUCED
+            return result
     smoke = {f: load(f, True, profile) for f in claim.figures}
     if all(d.complete for d in smoke.values()):
         result = _finish(ClaimResult(claim, profile, "SHORTENED (smoke) runs", missing=missing,
