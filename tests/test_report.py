@@ -276,6 +276,25 @@ def test_a_complete_figure_decides_even_when_another_lacks_a_whole_curve(fail: b
     assert {c.figure for c in result.checks} == ({"fig5"} if fail else set())
 
 
+@pytest.mark.parametrize(
+    ("fail", "skip", "combined", "source"),
+    [
+        (True, lambda c: c.gait == "a1_pronk", NOT_REPRODUCED,  # no pronk at all, hop's measured seeds lack a range
+         "full runs, incomplete, but fig12 (biped_hop) complete and failing: final"),
+        (False, lambda c: c.gait == "a1_pronk", verdicts.NOT_YET_RUN, "none"),
+        (True, lambda c: c.gait == "biped_hop" and c.seed == 2, NOT_REPRODUCED,  # seeds 0 and 1 fail already
+         "full runs, incomplete, but fig12 (biped_hop) complete and failing: final"),
+        (False, lambda c: c.gait == "biped_hop" and c.seed == 2, verdicts.PROVISIONALLY + UNDECIDED,  # hop waits
+         "full runs, incomplete: provisional"),
+    ],
+)
+def test_an_adaptation_gait_whose_measured_seeds_lack_a_range_decides_alone(fail: bool, skip, combined: str,
+                                                                            source: str) -> None:
+    write_ranges(fail, skip)
+    result = verdicts.judge_claim(load_claims().claims[5], verdicts.Loader())
+    assert (result.combined, result.source) == (combined, source)
+
+
 def test_a_failing_check_on_an_incomplete_figure_stays_provisional() -> None:
     write_curves("fig5", stepping(fail=False))
     write_curves("fig6", stepping(fail=True), skip=lambda c: c.method == "IML" and c.seed == 2)

@@ -91,6 +91,24 @@ def _finish(result: ClaimResult, checks: list[CheckResult], factors: list[float]
     return result
 
 
+def _final_failures(checks: list[CheckResult], full: dict[str, Data]) -> list[CheckResult]:
+    """Failing checks no missing run can change: on a figure whose runs are all complete, or a count over
+    measured seeds (Fig. 12: a measured seed without a range stays without one)."""
+    complete = {d.figure for d in full.values() if d.complete}
+    return [c for c in checks if c.outcome == FAILS and (c.figure in complete or c.bound is None)]
+
+
+def _where(checks: list[CheckResult], full: dict[str, Data]) -> str:
+    """The complete figures, or the measured gaits of an incomplete one, that failing checks come from."""
+    complete = {d.figure for d in full.values() if d.complete}
+    parts: dict[str, set[str]] = {}
+    for c in checks:
+        parts.setdefault(c.figure or "", set())
+        if c.figure not in complete:
+            parts[c.figure or ""].add(c.what.split(" ")[0])
+    return ", ".join(f"{f} ({', '.join(sorted(g))})" if g else f for f, g in sorted(parts.items()))
+
+
 def judge_claim(claim: Claim, load: Loader, profile: str = LITERAL, claims: ClaimsFile | None = None) -> ClaimResult:
     """The claim's verdicts under `profile` from the best evidence there is."""
     claims = claims or load_claims()
@@ -104,22 +122,18 @@ def judge_claim(claim: Claim, load: Loader, profile: str = LITERAL, claims: Clai
     if all(d.usable for d in full.values()):
         result = _finish(ClaimResult(claim, profile, "full runs, incomplete: provisional", missing=missing,
                                      commits=commits), checks_of(claim, full, claims), factors, PROVISIONALLY)
-        complete = {d.figure for d in full.values() if d.complete}
-        final = [c for c in result.checks if c.outcome == FAILS and c.figure in complete]
-        if final:  # every check must hold: one that fails on a figure whose runs are all there is final
+        final = _final_failures(result.checks, full)
+        if final:  # every check must hold: one that no missing run can change is final
             result.combined = NOT_REPRODUCED
-            result.source = f"full runs, incomplete, but {', '.join(sorted({c.figure for c in final}))} complete " \
-                            "and failing: final"
+            result.source = f"full runs, incomplete, but {_where(final, full)} complete and failing: final"
         return result
-    complete = {f: d for f, d in full.items() if d.complete}
-    if complete:  # a check failing on a complete figure is final, whatever another figure lacks
-        failing = [c for c in checks_of(claim, complete, claims) if c.outcome == FAILS]
-        if failing:
-            figures = ", ".join(sorted({c.figure or "" for c in failing}))
-            result = _finish(ClaimResult(claim, profile, f"full runs, incomplete, but {figures} complete and "
-                                         "failing: final", missing=missing, commits=commits), failing, factors)
-            result.combined = NOT_REPRODUCED
-            return result
+    judgeable = {f: d for f, d in full.items() if d.complete or isinstance(d, FigureRanges)}
+    failing = _final_failures(checks_of(claim, judgeable, claims), full) if judgeable else []
+    if failing:  # whatever another figure lacks
+        result = _finish(ClaimResult(claim, profile, f"full runs, incomplete, but {_where(failing, full)} complete "
+                                     "and failing: final", missing=missing, commits=commits), failing, factors)
+        result.combined = NOT_REPRODUCED
+        return result
     smoke = {f: load(f, True, profile) for f in claim.figures}
     if all(d.complete for d in smoke.values()):
         result = _finish(ClaimResult(claim, profile, "SHORTENED (smoke) runs", missing=missing,
