@@ -19,11 +19,11 @@ from repro.harness.cache import (
     RunState,
     lock_holder,
     remove_run,
-    run_dir,
     run_folders,
     run_state,
     stale_reason,
 )
+from repro.harness.elsewhere import environment_label, result_dir
 from repro.harness.launch import BACKENDS, count_text, launch, live_progress
 from repro.harness.spec import RunConfig, Spec, expand, figure_names, load_spec
 
@@ -67,7 +67,7 @@ def _cmd_list(args: argparse.Namespace) -> int:
             print(f"repro: error: {exc}", file=sys.stderr)
             failed = True
             continue
-        runs = {run_dir(run): run for run in expand(spec, smoke=args.smoke)}
+        runs = {result_dir(run): run for run in expand(spec, smoke=args.smoke)}
         states = {folder: run_state(folder) for folder in runs}
         counts = _counts(states.values())
         print(f"{spec.figure:<6} {spec.kind:<10} {spec.title}")
@@ -80,7 +80,8 @@ def _cmd_list(args: argparse.Namespace) -> int:
             continue
         print(f"       {count_text(len(runs), 'run')}: {counts}")
         for folder, run in runs.items():
-            print(f"       {run.name:<44} {_describe(folder, states[folder])}{_failure(states[folder], '         ')}")
+            print(f"       {run.name:<44} {_describe(folder, states[folder])}{_elsewhere(folder)}"
+                  f"{_failure(states[folder], '         ')}")
         for folder in run_folders(spec.figure):
             if folder not in runs:
                 state = run_state(folder)
@@ -122,12 +123,18 @@ def _stale(folder: Path, state: RunState) -> str | None:
 
 
 def _labels(folder: Path, state: RunState) -> str:
-    """[smoke] for CI-sized runs, [stale] for runs of other code, libraries or settings."""
+    """[smoke] for CI-sized runs, [stale] for runs of other code, data or settings, [made elsewhere]
+    for runs of other library versions (read as they are; `repro run` keeps them)."""
     labels = ["smoke"] if state.smoke else []
     reason = _stale(folder, state)
     if reason:
         labels.append(f"stale: {reason}")
-    return "".join(f"  [{label}]" for label in labels)
+    return "".join(f"  [{label}]" for label in labels) + _elsewhere(folder)
+
+
+def _elsewhere(folder: Path) -> str:
+    label = environment_label(folder)
+    return f"  [made elsewhere: {label}]" if label else ""
 
 
 def _cmd_rekey(args: argparse.Namespace) -> int:
@@ -145,10 +152,45 @@ def _cmd_status(args: argparse.Namespace) -> int:
         print("no runs under results/ yet")
     names = [f"{folder.parent.name}/{folder.name}" for folder in folders]
     width = max(map(len, names), default=0)  # one column whatever the figure or study name's length
+    elsewhere = 0
     for name, folder in zip(names, folders):
         state = run_state(folder)
+        elsewhere += environment_label(folder) is not None
         print(f"{name:<{width}}  {_describe(folder, state)}{_labels(folder, state)}{_failure(state, '    ')}")
+    if elsewhere:
+        print(f"environment: {elsewhere} of {len(folders)} run folders were made with other library versions than "
+              "this machine's; every command reads them as they are and `repro run` keeps them "
+              "(--retrain-elsewhere trains them here). `repro doctor` compares the two environments by the goldens.")
+    elif folders:
+        print("environment: every run here was made with this machine's library versions")
     return 0
+
+
+def _cmd_doctor(args: argparse.Namespace) -> int:
+    """This environment against the cache's: library versions, then the goldens run here and compared."""
+    import tempfile
+
+    golden = _lazy("repro.harness.golden")
+    print(f"this environment: {golden.environment_text(golden.environment())}")
+    for made, count in golden.cache_environments().items():
+        print(f"the cache: {count} finished runs made with {made}")
+    goldens, reference = golden.load(golden.GOLDENS_FILE), golden.load(golden.REFERENCE_FILE)
+    print(f"the goldens: made with {golden.environment_text(reference['environment'])}")
+    trainings = golden.can_train()
+    with tempfile.TemporaryDirectory() as workdir:
+        comparisons = golden.compare(golden.measure_all(Path(workdir), trainings), goldens, reference)
+    for comparison in comparisons:
+        if comparison.verdict != "identical":
+            print(f"  {comparison.kind[:-1]} {comparison.text()}")
+    verdict = golden.verdict(comparisons)
+    identical = sum(c.verdict == "identical" for c in comparisons)
+    worst = max((c for c in comparisons if c.verdict != "identical"), key=lambda c: c.difference / (c.tolerance or 1e-300),
+                default=None)
+    largest = f"; the largest difference: {worst.case} {worst.what} by {worst.difference:.3g}" if worst else ""
+    print(f"goldens: {verdict} ({identical} of {len(comparisons)} bit for bit{largest})")
+    if not trainings:
+        print(f"  trainings not compared: they need {', '.join(golden.TRAINING_NEEDS)}, not all installed here")
+    return 1 if verdict == "different" else 0
 
 
 def _add_profile(parser: argparse.ArgumentParser) -> None:
@@ -180,10 +222,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
                      *([f"--backend {args.backend}"] if args.backend != "local" else []),
                      *([f"--address {args.address}"] if args.address else [])])
     options = {"address": args.address} if args.backend == "ray" else {}
-    if args.no_train and args.force:
-        raise ReproError("--no-train trains nothing, so there is nothing for --force to retrain")
+    if args.no_train and (args.force or args.retrain_elsewhere):
+        flag = "--force" if args.force else "--retrain-elsewhere"
+        raise ReproError(f"--no-train trains nothing, so there is nothing for {flag} to retrain")
     code = launch(configs, jobs=args.jobs, force=args.force, backend=args.backend, resume_hint=hint,
-                  backend_options=options, train=not args.no_train)
+                  backend_options=options, train=not args.no_train, retrain_elsewhere=args.retrain_elsewhere)
     for spec in specs:
         if spec.kind == "adaptation" and code in (0, 1):
             _evaluate_adaptation(spec, args.smoke, args.seeds, args.jobs, args.only)
@@ -382,6 +425,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=_positive, default=os.cpu_count() or 1, metavar="N",
                    help="runs trained at once, one process each (default: %(default)s = CPU count)")
     p.add_argument("--force", action="store_true", help="retrain runs even if cached")
+    p.add_argument("--retrain-elsewhere", action="store_true", help="train here the runs done with other library "
+                   "versions (kept and read as they are otherwise); they stay beside this environment's")
     p.add_argument("--no-train", action="store_true", help="train nothing: take the cached runs and copies of "
                    "identical finished runs of other figures; an adaptation figure (fig12) measures the source "
                    "runs already done")
@@ -391,8 +436,13 @@ def _parser() -> argparse.ArgumentParser:
     _add_profile(p)
     p.set_defaults(handler=_cmd_run)
 
-    p = commands.add_parser("status", help="every run folder under results/: state, smoke, stale, corrupt files")
+    p = commands.add_parser("status", help="every run folder under results/: state, smoke, stale, corrupt files, "
+                            "made with other library versions")
     p.set_defaults(handler=_cmd_status)
+
+    p = commands.add_parser("doctor", help="this environment against the cache's: the golden rollouts and trainings "
+                            "run here, identical, within tolerance (the largest difference) or different (exit 1)")
+    p.set_defaults(handler=_cmd_doctor)
 
     p = commands.add_parser("rekey", help="move runs keyed before behaviour versions (at the code they match) "
                             "to their behaviour-version keys, without retraining")
@@ -403,7 +453,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--partial", action="store_true", help="only runs that are not done")
     p.add_argument("--smoke", action="store_true", help="only smoke runs")
     p.add_argument("--stale", action="store_true",
-                   help="only runs of other code, data or library versions (git history keeps committed ones)")
+                   help="only runs of other code, data or settings (git history keeps committed ones); runs made "
+                        "with other library versions are kept: every command reads them")
     _add_profile(p)
     p.set_defaults(handler=_cmd_clean)
 

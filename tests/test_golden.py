@@ -1,15 +1,16 @@
 """The behaviour version's guard: fixed rollouts and two tiny trainings must reproduce their digests.
 
 A run key trusts repro.behaviour.BEHAVIOUR to change whenever the numbers a run produces change;
-these tests are what makes that trust earned. They compare exactly: PyBullet and torch's CPU kernels
-reproduce bit for bit from one x86-64 machine of this project's kind to another (with the pinned
-wheels), which is what lets a fresh clone reuse committed runs at all.
+these tests are what makes that trust earned. They compare exactly, in the environment that made the
+goldens (golden_reference.json names it: the lock file's wheels on Python 3.11): PyBullet and torch's
+CPU kernels reproduce bit for bit from one x86-64 machine of this project's kind to another. In any
+other environment they are skipped, and tests/test_doctor.py compares within tolerance instead.
 """
 
-import golden
 import pytest
 
 from repro.behaviour import BEHAVIOUR
+from repro.harness import golden
 
 HOW_TO_FIX = (
     "the numbers a run produces have changed. If that is a regression, fix it. If it is on purpose, "
@@ -19,15 +20,33 @@ HOW_TO_FIX = (
 
 
 @pytest.fixture(scope="module")
-def measured(tmp_path_factory: pytest.TempPathFactory) -> dict:
-    return golden.compute_all(tmp_path_factory.mktemp("golden"))
+def measured_with_values(tmp_path_factory: pytest.TempPathFactory, request: pytest.FixtureRequest) -> dict:
+    updating = request.config.getoption("--update-goldens")
+    if not updating and golden.load(golden.REFERENCE_FILE)["environment"] != golden.environment():
+        pytest.skip(f"bit for bit only where the goldens were made ({golden.load(golden.REFERENCE_FILE)['environment']}); "
+                    f"here {golden.environment()}: tests/test_doctor.py compares within tolerance")
+    measured = golden.measure_all(tmp_path_factory.mktemp("golden"))
+    if updating:
+        golden.write(measured, BEHAVIOUR)
+    return measured
 
 
 @pytest.fixture(scope="module")
-def expected(measured: dict, request: pytest.FixtureRequest) -> dict:
-    if request.config.getoption("--update-goldens"):
-        golden.write_goldens(measured, BEHAVIOUR)
-    return golden.load_goldens()
+def measured(measured_with_values: dict) -> dict:
+    return golden.digests(measured_with_values)
+
+
+@pytest.fixture(scope="module")
+def expected(measured: dict) -> dict:
+    return golden.load(golden.GOLDENS_FILE)
+
+
+def test_the_reference_numbers_are_those_of_the_digests(measured_with_values: dict) -> None:
+    """golden_reference.json, which other environments are compared with, holds this environment's
+    numbers exactly: the same computations as the digests, made together."""
+    assert golden.reference(measured_with_values) == golden.load(golden.REFERENCE_FILE), (
+        "tests/golden_reference.json is not what the goldens' computations give here: regenerate both with "
+        "python -m pytest tests/test_golden.py --update-goldens")
 
 
 def test_the_goldens_belong_to_the_current_behaviour_version(expected: dict) -> None:
@@ -60,4 +79,8 @@ def test_the_golden_rollout_notices_a_one_ulp_change(monkeypatch: pytest.MonkeyP
     before = golden.rollout("a1", "INL")
     original = rewards.TERMS["alive"]
     monkeypatch.setitem(rewards.TERMS, "alive", lambda x: np.nextafter(original(x), 2.0))
-    assert golden.rollout("a1", "INL")["digest"] != before["digest"]
+    after = golden.rollout("a1", "INL")
+    assert after["digest"] != before["digest"]
+    comparison = golden.compare({"rollouts": {"a1/INL": after}}, {"rollouts": {"a1/INL": before}},
+                                {"rollouts": {"a1/INL": before["values"]}})[0]
+    assert comparison.verdict == "within tolerance" and 0 < comparison.difference < 1e-12, comparison

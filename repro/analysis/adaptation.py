@@ -25,6 +25,7 @@ from repro.files import (
     read_json,
 )
 from repro.harness.cache import LABELS, policy_unavailable, run_dir
+from repro.harness.elsewhere import result_dir
 from repro.harness.spec import RunConfig
 
 KNOBS = ("period", "amplitude")
@@ -135,12 +136,12 @@ def range_config(config: RunConfig) -> dict:
     labels (figure, name, profile) are left out: a twin under another figure or profile is the same run
     (its folder name holds the key), so fig12 and fig12_adapted share its range instead of redoing it."""
     behaviour = {k: v for k, v in config.to_dict().items() if k not in LABELS}
-    return {"source_run": run_dir(config).name, "source_config": behaviour, "settings": settings(config.smoke)}
+    return {"source_run": result_dir(config).name, "source_config": behaviour, "settings": settings(config.smoke)}
 
 
 def ranges_cached(config: RunConfig) -> bool:
-    """Its ranges are on disk, measured for this source run and the current settings."""
-    out = output_dir(run_dir(config))
+    """Its ranges are on disk, measured for this source run (made here or elsewhere) and the current settings."""
+    out = output_dir(result_dir(config))
     on_disk = (out / "range.csv").exists() and (out / CONFIG_FILE).exists()
     return on_disk and read_json(out / CONFIG_FILE) == range_config(config)
 

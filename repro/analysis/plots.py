@@ -23,7 +23,8 @@ import numpy as np
 from repro import paths
 from repro.analysis import adaptation, stats
 from repro.files import CONFIG_FILE, CURVE_FILE, POLICY_FILE, read_curve, read_json
-from repro.harness.cache import policy_unavailable, run_commit, run_dir, run_state
+from repro.harness.cache import policy_unavailable, run_commit, run_state
+from repro.harness.elsewhere import environment_label, result_dir
 from repro.harness.spec import CURVE_BY, PLOT_PANELS, RunConfig, Spec, expand
 from repro.sim.robots import CONTROL_DT_S
 
@@ -68,6 +69,7 @@ class FigureRuns:
     groups: tuple[Group, ...]
     missing: tuple[str, ...]
     commits: tuple[str, ...]
+    made_with: tuple[str, ...] = ()  # environment_label of runs made with other library versions than here
 
     @property
     def complete(self) -> bool:
@@ -119,11 +121,11 @@ def load_curves(spec: Spec, smoke: bool) -> FigureRuns:
     if len(set(labels)) < len(labels):  # other axes vary too: name every one
         labels = [f"{m[0].gait}, {m[0].method}, k_b = {m[0].k_b:g}{f', {m[0].variant}' if m[0].variant else ''}"
                   for m in grouped.values()]
-    groups, missing, commits = [], [], set()
+    groups, missing, commits, made_with = [], [], set(), set()
     for label, members in zip(labels, grouped.values()):
         seeds = []
         for config in members:
-            folder = run_dir(config)
+            folder = result_dir(config)
             state = run_state(folder)
             if state.state != "done":
                 missing.append(f"{config.name} ({state.describe()})")
@@ -134,11 +136,12 @@ def load_curves(spec: Spec, smoke: bool) -> FigureRuns:
                 continue
             seeds.append(curve)
             commits.add(run_commit(folder) or "no meta.json")
+            made_with.add(environment_label(folder))
         groups.append(Group(label, tuple(members), tuple(seeds)))
     return FigureRuns(
         figure=spec.figure, smoke=smoke, curve_by=axis, window=int(spec.plot.get("smoothing", 1)),
         steps_per_row=int(configs[0].ppo["buffer_size"]), steps=configs[0].steps, groups=tuple(groups),
-        missing=tuple(missing), commits=tuple(sorted(commits)),
+        missing=tuple(missing), commits=tuple(sorted(commits)), made_with=_made_with(made_with),
     )
 
 
@@ -181,6 +184,7 @@ class FigureRanges:
     commits: tuple[str, ...]
     steps: dict[str, int]
     unmeasured: frozenset[str] = frozenset()  # gaits with a source run not measured: their checks can wait
+    made_with: tuple[str, ...] = ()
 
     @property
     def complete(self) -> bool:
@@ -220,9 +224,9 @@ def _read_ranges(path: Path, config: RunConfig) -> list[Range]:
 def load_ranges(spec: Spec, smoke: bool) -> FigureRanges:
     """The adaptation ranges of every source run of an adaptation spec; absent ones are listed."""
     configs = expand(spec, smoke=smoke)
-    ranges, missing, commits = [], [], set()
+    ranges, missing, commits, made_with = [], [], set(), set()
     for config in configs:
-        source = run_dir(config)
+        source = result_dir(config)
         out = adaptation.output_dir(source)
         if not (out / RANGE_FILE).is_file():
             state = run_state(source)
@@ -245,11 +249,12 @@ def load_ranges(spec: Spec, smoke: bool) -> FigureRanges:
             missing.append(f"{config.name} (corrupt {RANGE_FILE} or {CONFIG_FILE}: {exc})")
             continue
         commits.add(run_commit(source) or "no meta.json")
+        made_with.add(environment_label(source))
     measured = {(r.gait, r.seed) for r in ranges}
     return FigureRanges(
         figure=spec.figure, smoke=smoke, gaits=tuple(dict.fromkeys(c.gait for c in configs)), ranges=tuple(ranges),
         missing=tuple(missing), commits=tuple(sorted(commits)), steps={c.robot: c.steps for c in configs},
-        unmeasured=frozenset(c.gait for c in configs if (c.gait, c.seed) not in measured),
+        unmeasured=frozenset(c.gait for c in configs if (c.gait, c.seed) not in measured), made_with=_made_with(made_with),
     )
 
 
@@ -283,6 +288,7 @@ class FigureOnline:
     tasks: tuple[OnlineTask, ...]
     missing: tuple[str, ...]
     commits: tuple[str, ...]
+    made_with: tuple[str, ...] = ()
 
     @property
     def complete(self) -> bool:
@@ -311,11 +317,11 @@ def _online_seed(config: RunConfig, folder: Path) -> OnlineSeed | str:
 def load_online(spec: Spec, smoke: bool) -> FigureOnline:
     """Every run of an online spec, complete seeds grouped by task, the others listed as missing."""
     configs = expand(spec, smoke=smoke)
-    tasks, missing, commits = [], [], set()
+    tasks, missing, commits, made_with = [], [], set(), set()
     for task in spec.tasks:
         seeds = []
         for config in (c for c in configs if c.variant == task.name):
-            folder = run_dir(config)
+            folder = result_dir(config)
             state = run_state(folder)
             seed = _online_seed(config, folder) if state.state == "done" else state.describe()
             if isinstance(seed, str):
@@ -323,12 +329,13 @@ def load_online(spec: Spec, smoke: bool) -> FigureOnline:
                 continue
             seeds.append(seed)
             commits.add(run_commit(folder) or "no meta.json")
+            made_with.add(environment_label(folder))
         tasks.append(OnlineTask(task.name, task.reward, tuple(seeds)))
     learn = configs[0].online
     episode_s = (learn["learn_steps"] + learn["update_steps"] + learn["recover_steps"]) * CONTROL_DT_S
     return FigureOnline(spec.figure, smoke, int(spec.plot.get("smoothing", 1)),
                         configs[0].steps // learn["learn_steps"] * episode_s / 60.0, tuple(tasks), tuple(missing),
-                        tuple(sorted(commits)))
+                        tuple(sorted(commits)), _made_with(made_with))
 
 
 @dataclass(frozen=True)
@@ -380,9 +387,16 @@ def _pyplot() -> Any:
     return plt
 
 
-def _footer(smoke: bool, seeds: str, steps: str, commits: tuple[str, ...], missing: tuple[str, ...]) -> str:
+def _made_with(labels: set[str | None]) -> tuple[str, ...]:
+    """The distinct environments other than this one that made a figure's runs."""
+    return tuple(sorted(label for label in labels if label is not None))
+
+
+def _footer(smoke: bool, seeds: str, steps: str, commits: tuple[str, ...], missing: tuple[str, ...],
+            made_with: tuple[str, ...] = ()) -> str:
     kind = f"{SMOKE_LABEL}: not the paper's training length" if smoke else "full runs"
     lines = [f"{kind} | seeds: {seeds} | steps per run: {steps} | commit(s): {', '.join(commits) or 'none'}"]
+    lines += [f"runs made with other library versions: {label}" for label in made_with]
     if missing:
         shown = "; ".join(missing[:FOOTER_MISSING_SHOWN])
         extra = len(missing) - FOOTER_MISSING_SHOWN
@@ -481,7 +495,7 @@ def curves_figure(spec: Spec, runs: FigureRuns) -> Any:
     axes[-1, 0].set_xlabel("training steps")
     ax.set_title(_title(spec, smoke), fontsize=11, color="red" if smoke else "black")
     seeds = _seed_counts([len(g.seeds) for g in runs.groups if g.seeds], "curve", "in legend order")
-    footer = _footer(smoke, seeds, f"{runs.steps:,}", runs.commits, runs.missing)
+    footer = _footer(smoke, seeds, f"{runs.steps:,}", runs.commits, runs.missing, runs.made_with)
     footer += "\nshaded: 95% CI of the seed mean (stratified bootstrap over seeds, "
     footer += f"{stats.BOOTSTRAP_RESAMPLES} resamples); seeds aligned on a common step grid by linear interpolation"
     fig.text(0.01, 0.01, footer, fontsize=6.5, va="bottom", ha="left", color="red" if smoke else "0.3")
@@ -532,7 +546,7 @@ def online_figure(spec: Spec, data: FigureOnline) -> Any:
         axes[-1, column].set_xlabel("simulated minutes")
     fig.suptitle(_title(spec, smoke), fontsize=11, color="red" if smoke else "black")
     seeds = _seed_counts([len(t.seeds) for t in data.tasks if t.seeds], "task", "left to right")
-    footer = _footer(smoke, seeds, f"{data.minutes:.1f} simulated minutes", data.commits, data.missing)
+    footer = _footer(smoke, seeds, f"{data.minutes:.1f} simulated minutes", data.commits, data.missing, data.made_with)
     footer += (f"\ncurves: trailing mean of {data.window} episodes, mean over seeds; shaded: 95% CI of the seed mean "
                f"(stratified bootstrap, {stats.BOOTSTRAP_RESAMPLES} resamples)\nboxed: seed means over the first and "
                f"the last {stats.FINAL_FRACTION:.0%} of the simulated time [95% CI]; yaw rate and distance while the "
@@ -586,7 +600,8 @@ def ranges_figure(spec: Spec, data: FigureRanges) -> Any:
     fig.suptitle(_title(spec, smoke), fontsize=11, color="red" if smoke else "black")
     per_gait = [len({r.seed for r in data.ranges if r.gait == gait}) for gait in data.gaits]
     steps = "; ".join(f"{robot} {n:,}" for robot, n in data.steps.items())
-    footer = _footer(smoke, _seed_counts(per_gait, "gait", "top to bottom"), steps, data.commits, data.missing)
+    footer = _footer(smoke, _seed_counts(per_gait, "gait", "top to bottom"), steps, data.commits, data.missing,
+                     data.made_with)
     footer += ("\nbar: geometric means over seeds of the low and high factors, |: each seed's"
                f"\nsearch: factors {adaptation.MIN_FACTOR:g}-{adaptation.MAX_FACTOR:g}; a gait holds when the robot "
                f"does not fall and keeps >= {adaptation.SPEED_FRACTION:g} x its forward speed at 1 "
@@ -603,7 +618,7 @@ def _plot_snapshots(spec: Spec, smoke: bool) -> list[Path]:
     written: list[Path] = []
     for gait in dict.fromkeys(c.gait for c in configs):
         mine = sorted((c for c in configs if c.gait == gait), key=lambda c: c.seed)
-        unavailable = {c.name: policy_unavailable(run_dir(c)) for c in mine}
+        unavailable = {c.name: policy_unavailable(result_dir(c)) for c in mine}
         done = [c for c in mine if unavailable[c.name] is None]
         if not done:
             states_text = "; ".join(f"{name} ({why})" for name, why in unavailable.items())
@@ -615,6 +630,6 @@ def _plot_snapshots(spec: Spec, smoke: bool) -> list[Path]:
 
         out = paths.figures_dir() / f"{spec.figure}_{gait}{'_smoke' if smoke else ''}.png"
         out.parent.mkdir(parents=True, exist_ok=True)
-        written += render(gait, run_dir(done[0]) / POLICY_FILE, out, None)
+        written += render(gait, result_dir(done[0]) / POLICY_FILE, out, None)
         print(f"{spec.figure} {gait}: wrote {out} from {done[0].name}{' (' + SMOKE_LABEL + ')' if smoke else ''}")
     return written

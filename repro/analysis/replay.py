@@ -19,7 +19,8 @@ from repro import paths
 from repro.analysis.evaluate import Episode, evaluate
 from repro.errors import ReproError
 from repro.files import POLICY_FILE, atomic_write_json, atomic_write_text, csv_text, read_json
-from repro.harness.cache import policy_unavailable, run_commit, run_dir, run_key
+from repro.harness.cache import policy_unavailable, run_commit
+from repro.harness.elsewhere import recorded_key, result_dir
 from repro.harness.spec import RunConfig, Spec, expand
 
 FEEDFORWARD = "feedforward alone"
@@ -66,12 +67,12 @@ def check_nothing_lost(spec: Spec, configs: list[RunConfig], smoke: bool, noise:
         raise ReproError(f"{record}: unreadable ({error}); it names the runs its CSV replayed. Restore it "
                          "(git checkout), or delete it and its CSV to write them anew.") from None
     lost = [config for config in configs if config.name in before
-            and before[config.name].get("key") == run_key(config)
-            and policy_unavailable(run_dir(config)) is not None]
+            and before[config.name].get("key") == recorded_key(result_dir(config))
+            and policy_unavailable(result_dir(config)) is not None]
     if lost:
         names = ", ".join(config.name for config in lost)
         raise ReproError(f"{record.with_suffix('.csv')} holds the replays of {names}, whose policy.zip is not here "
-                         f"(e.g. {run_dir(lost[0]) / POLICY_FILE}): replaying would drop them. Copy the policy.zip "
+                         f"(e.g. {result_dir(lost[0]) / POLICY_FILE}): replaying would drop them. Copy the policy.zip "
                          "back into the run folder, or delete the CSV and its .json to write them without.")
 
 
@@ -87,7 +88,7 @@ def replay_figure(spec: Spec, smoke: bool = False, episodes: int = 1, noise: boo
         replays.append(Replay(f"{gait} {FEEDFORWARD}", FEEDFORWARD, None, tuple(evaluate(gait))))
         say(line(replays[-1].curve, replays[-1].episodes[0]))
     for config in configs:
-        folder = run_dir(config)
+        folder = result_dir(config)
         unavailable = policy_unavailable(folder)
         if unavailable is not None:
             missing.append(f"{config.name} ({unavailable})")
@@ -136,7 +137,7 @@ def write(spec: Spec, replays: list[Replay], smoke: bool, noise: bool) -> Path:
              "pitch_deg": e.mean_abs_rpy_deg[1], "yaw_deg": e.mean_abs_rpy_deg[2], "foot_lift_cm": e.foot_lift_cm,
              "flight_pct": e.flight_pct, "min_foot_air_pct": e.min_foot_air_pct, "joint_error_deg": e.mean_joint_error_deg}
             for r in replays for i, e in enumerate(r.episodes)]
-    sources = {r.run: {"key": run_key(r.config), "git_commit": run_commit(run_dir(r.config))}
+    sources = {r.run: {"key": recorded_key(result_dir(r.config)), "git_commit": run_commit(result_dir(r.config))}
                for r in replays if r.config is not None}
     atomic_write_json(out.with_suffix(".json"), {
         **meta_base(), "spec": str(spec.path), "smoke": smoke,

@@ -544,7 +544,7 @@ def _figure_table(s: FigureStats) -> list[str]:
 
 
 def _markdown(by_profile: dict[str, list[tuple[Claim, Result]]], figures: list[FigureStats],
-              online: list[str] = ()) -> str:
+              online: list[str] = (), made_with: list[str] = ()) -> str:
     results = by_profile[LITERAL]
     others = [p for p in by_profile if p != LITERAL]
     commits = sorted({c for rs in by_profile.values() for _, r in rs for c in r.commits})
@@ -553,6 +553,7 @@ def _markdown(by_profile: dict[str, list[tuple[Claim, Result]]], figures: list[F
         "",
         "Written by `repro report` from the run cache (results/); every number is computed from cached runs "
         "(no number is typed by hand). Commit(s) of the runs used: " + (", ".join(commits) or "none") + ".",
+        *(f"Runs made with other library versions than this machine's: {label}." for label in made_with),
         "",
         "## Summary",
         "",
@@ -744,7 +745,8 @@ def write_report() -> None:
         return
     online = [online_summary(spec) for spec in map(load_spec, figure_names())
               if spec.kind == "online" and run_folders(spec.figure)]
-    atomic_write_text(out_dir / "REPORT.md", _markdown(by_profile, figures, online))
+    made_with = sorted({label for data in cache.values() for label in getattr(data, "made_with", ())})
+    atomic_write_text(out_dir / "REPORT.md", _markdown(by_profile, figures, online, made_with))
     atomic_write_text(out_dir / "REPORT.csv", _csv(by_profile))
     for profile, rs in by_profile.items():
         for claim, r in rs:

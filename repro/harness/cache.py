@@ -136,7 +136,8 @@ def config_record(config: RunConfig) -> dict[str, Any]:
 
 def stale_reason(folder: Path, config: RunConfig) -> str | None:
     """Why the run in `folder` is not this checkout's run of `config` (None if it is): the first of
-    behaviour version, library versions, data and settings that differs from what it recorded."""
+    behaviour version, data and settings that differs from what it recorded. Library versions alone
+    never make a run stale: such a run was made elsewhere (repro.harness.elsewhere), and every reader uses it."""
     ingredients = key_ingredients(config)
     if folder.name.endswith(_key_of(ingredients)[:12]):
         return None
@@ -148,16 +149,13 @@ def stale_reason(folder: Path, config: RunConfig) -> str | None:
         return "keyed by source code, before behaviour versions"
     if recorded["behaviour"] != ingredients["behaviour"]:
         return f"behaviour version {recorded['behaviour']}, the code is at {ingredients['behaviour']}"
-    versions = ingredients["versions"]
-    changed = [f"{name} {recorded.get('versions', {}).get(name)} (now {versions[name]})"
-               for name in versions if recorded.get("versions", {}).get(name) != versions[name]]
-    if changed:
-        return "other library versions: " + ", ".join(changed)
     data = ingredients["data"]
     changed = [part for part in data if recorded.get("data", {}).get(part) != data[part]]
     if changed:
         return f"its {', '.join(changed)} data changed"
-    return "other settings"
+    if canonical_json(recorded.get("settings")) != canonical_json(ingredients["settings"]):
+        return "other settings"
+    return None if recorded.get("versions") != ingredients["versions"] else "other settings"
 
 
 def run_dir(config: RunConfig, key: str | None = None) -> Path:

@@ -31,6 +31,7 @@ from repro.harness.cache import (
     run_lock,
     run_state,
 )
+from repro.harness.elsewhere import environment_label, result_dir
 from repro.harness.spec import RunConfig
 from repro.harness.worker import RunRequest, init_worker, meta_base, train_request, worker_context
 
@@ -96,11 +97,13 @@ class _Run:
 def launch(
     configs: list[RunConfig], jobs: int, force: bool = False, backend: str = "local",
     out: TextIO = sys.stdout, resume_hint: str = "the same command", backend_options: dict[str, Any] | None = None,
-    train: bool = True,
+    train: bool = True, retrain_elsewhere: bool = False,
 ) -> int:
     """Train every config not yet done; 0 if all are done now, 1 if any failed, 130 on Ctrl-C.
     `backend_options` go to the backend's factory (the Ray backend's cluster address). With `train`
-    False, only cache hits and copies of finished twins are taken; the rest is listed as not trained."""
+    False, only cache hits and copies of finished twins are taken; the rest is listed as not trained.
+    A run finished with other library versions (elsewhere.result_dir) is kept as done elsewhere unless
+    `retrain_elsewhere` (or `force`) trains it here, into a folder of its own beside it."""
     if backend not in BACKENDS:
         raise ReproError(f"unknown backend '{backend}'; allowed: {', '.join(BACKENDS)}")
     if jobs < 1:
@@ -122,6 +125,8 @@ def launch(
                 display.finish(run, "failed", f"{state.describe()}; rerun with --force to retrain it")
             elif state.state == "missing" and not force and _take_twin(run, display):
                 pass  # copied from the figure that holds it
+            elif state.state == "missing" and not (force or retrain_elsewhere) and _done_elsewhere(run, display):
+                pass  # read as it is; only asked for, a run of this environment trains beside it
             elif state.state == "missing" and not force and run.key in twins:
                 twins[run.key].append(run)  # trained once, under another figure, then copied
             else:
@@ -165,6 +170,17 @@ def launch(
                 signal.signal(signal.SIGINT, previous)
         pool.shutdown()
         return display.summary(resume_hint)
+
+
+def _done_elsewhere(run: _Run, display: "_Display") -> bool:
+    """Keep a finished run of this config made with other library versions; False if there is none."""
+    folder = result_dir(run.config)
+    if folder == run.folder or run_state(folder).state not in FINISHED:
+        return False
+    run.done_steps = run.config.steps
+    display.finish(run, "done elsewhere", f"{folder}, made with {environment_label(folder)}; "
+                   "--retrain-elsewhere trains it here")
+    return True
 
 
 def _take_twin(run: _Run, display: "_Display") -> bool:
@@ -285,7 +301,7 @@ class _Display:
                              text=f"{run.done_steps:,}/{run.config.steps:,}  {speed:.0f} steps/s  ETA {eta}")
         for figure, bar in self.figure_bar.items():
             mine = [r for r in self.runs if r.config.figure == figure]
-            done = sum(r.status in ("trained", "cache hit") for r in mine)
+            done = sum(r.status in ("trained", "cache hit", "done elsewhere") for r in mine)
             left = sum(r.config.steps - r.done_steps for r in mine if r.status in ("pending", "running"))
             eta = "0s" if left <= 0 else duration_text(left / rate) if rate > 0 else "?"
             self.bars.update(bar, completed=done, text=f"{done}/{len(mine)} runs done, ETA {eta}")
