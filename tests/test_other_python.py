@@ -1,0 +1,91 @@
+"""The committed results on a second Python (3.13, from pyenv): installed from the lock file into a
+fresh venv, the cache read, a figure plotted, the report written and the goldens compared.
+
+The venv gets the reading stack: every dependency but the training stack (torch, stable-baselines3,
+tensorboard), which on this Python is PyPI's CUDA build of torch, 5.3 GB in the venv. pybullet has no
+wheel for 3.13: pip compiles it once (minutes) and reuses the wheel it keeps (~/.cache/pip/wheels).
+"""
+
+import os
+import re
+import subprocess
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from repro.paths import ROOT
+
+TRAINING_STACK = {"torch", "stable-baselines3", "tensorboard"}  # what only training and replays import
+INSTALL_TIMEOUT_S = 1200  # a cold pybullet build on a loaded 2-core machine took 468 s
+SECOND_PYTHONS = sorted(Path.home().glob(".pyenv/versions/3.13*/bin/python"))
+
+
+def reading_stack() -> list[str]:
+    """The project's dependencies (pyproject.toml) without the training stack, as pip requirements."""
+    dependencies = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+    return [d for d in dependencies if re.split(r"[<>=!~ \[]", d, maxsplit=1)[0] not in TRAINING_STACK]
+
+
+@pytest.fixture(scope="module")
+def second_python(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A venv of Python 3.13 with the reading stack installed from constraints.txt."""
+    if not SECOND_PYTHONS:
+        if os.environ.get("CI"):
+            pytest.fail("no Python 3.13 under ~/.pyenv/versions: CI checks the committed results on it")
+        pytest.skip("no Python 3.13 under ~/.pyenv/versions")
+    venv = tmp_path_factory.mktemp("py313") / "venv"
+    subprocess.run([str(SECOND_PYTHONS[-1]), "-m", "venv", str(venv)], check=True, timeout=120)
+    python = venv / "bin" / "python"
+    install = subprocess.run([str(python), "-m", "pip", "install", "-q", "-c", str(ROOT / "constraints.txt"),
+                              *reading_stack()], capture_output=True, text=True, timeout=INSTALL_TIMEOUT_S)
+    assert install.returncode == 0, install.stderr[-3000:]
+    return python
+
+
+def repro_on(python: Path, *args: str, figures: Path) -> subprocess.CompletedProcess:
+    """`repro ARGS` on the second Python, on this checkout's committed results/."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "REPRO_FIGURES": str(figures)}
+    env.pop("REPRO_RESULTS", None)
+    return subprocess.run([str(python), "-m", "repro.cli", *args], cwd=ROOT, env=env, capture_output=True,
+                          text=True, timeout=600)
+
+
+def test_the_lock_file_installs_the_stack_that_made_the_cache(second_python: Path) -> None:
+    pinned = dict(line.split("==") for line in (ROOT / "constraints.txt").read_text().splitlines()
+                  if line and not line.startswith("#"))
+    code = "import importlib.metadata as m, sys; print(sys.version_info[:2], *(m.version(n) for n in sys.argv[1:]))"
+    names = [name for name in pinned if name not in TRAINING_STACK]
+    shown = subprocess.run([str(second_python), "-c", code, *names], capture_output=True, text=True, check=True)
+    assert shown.stdout.split() == ["(3,", "13)", *(pinned[name] for name in names)], shown.stdout
+
+
+def test_the_committed_cache_reads_as_done_and_made_elsewhere(second_python: Path, tmp_path: Path) -> None:
+    status = repro_on(second_python, "status", figures=tmp_path)
+    assert status.returncode == 0, status.stderr
+    rows = [line for line in status.stdout.splitlines() if "/" in line.split("  ")[0]]
+    assert rows and not [row for row in rows if "stale" in row or "missing" in row], rows[:3]
+    assert all("[made elsewhere: torch 2.13.0+cpu" in row for row in rows if " done" in row), rows[:3]
+    listed = repro_on(second_python, "list", "fig7", figures=tmp_path)
+    assert "18 runs: 18 done" in listed.stdout, listed.stdout + listed.stderr
+
+
+def test_a_figure_and_the_report_come_out_as_committed_labelled_with_the_cache_environment(
+        second_python: Path, tmp_path: Path) -> None:
+    plotted = repro_on(second_python, "plot", "fig7", figures=tmp_path)
+    assert plotted.returncode == 0 and (tmp_path / "fig7.png").stat().st_size > 10_000, plotted.stdout + plotted.stderr
+    written = repro_on(second_python, "report", figures=tmp_path)
+    assert written.returncode == 0, written.stderr
+    assert (tmp_path / "REPORT.csv").read_text() == (ROOT / "paper_figures" / "REPORT.csv").read_text()
+    report = (tmp_path / "REPORT.md").read_text().splitlines()
+    label = [line for line in report if line.startswith("Runs made with other library versions than this machine's")]
+    assert label and "torch 2.13.0+cpu" in label[0], report[:5]
+    assert [line for line in report if line not in label] == (ROOT / "paper_figures" / "REPORT.md").read_text().splitlines()
+
+
+def test_the_goldens_agree_within_tolerance(second_python: Path, tmp_path: Path) -> None:
+    doctor = repro_on(second_python, "doctor", figures=tmp_path)
+    assert doctor.returncode == 0, doctor.stdout + doctor.stderr
+    verdict = next(line for line in doctor.stdout.splitlines() if line.startswith("goldens: "))
+    assert verdict.startswith(("goldens: identical (12 of 12", "goldens: within tolerance")), doctor.stdout
+    assert "trainings not compared: they need torch" in doctor.stdout
