@@ -1,8 +1,11 @@
 """Shared test set-up: outputs go to temporary folders; the CLI is driven as a user would drive it."""
 
 import os
+import shutil
+import signal
 import subprocess
 import sys
+import tempfile
 import textwrap
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -88,6 +91,36 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 SLOW_FIXTURES = {"repro", "hold_lock", "killed_at_first_checkpoint"}  # start the CLI or a training in a subprocess
 SLOW_MODULES = {"test_e2e", "test_ray", "test_train", "test_probe", "test_bench", "test_ecosystem", "test_workspace",
                 "test_golden", "test_other_python"}  # the goldens train too, the other Python installs; CI runs them
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Start the second Python's install (minutes where pybullet compiles) as the session starts, so
+    that it overlaps the suite; once, in the controller of an xdist run, for tests/test_other_python.py."""
+    import second_python
+
+    config = session.config
+    if hasattr(config, "workerinput") or not second_python.PYTHONS or os.environ.get(second_python.VENV_ENV):
+        return
+    if not second_python.selected(config.args, config.option.markexpr or "", config.invocation_params.dir):
+        return
+    folder = Path(tempfile.mkdtemp(prefix="repro-py313-"))
+    os.environ[second_python.VENV_ENV] = str(folder)  # the workers inherit it
+    config.stash[_SECOND_PYTHON] = (second_python.start_install(folder), folder)
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    """End the second Python's install if it still runs, and remove its venv."""
+    started = session.config.stash.get(_SECOND_PYTHON, None)
+    if started is None:
+        return
+    process, folder = started
+    if process.poll() is None:
+        os.killpg(process.pid, signal.SIGTERM)
+        process.wait()
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+_SECOND_PYTHON = pytest.StashKey[tuple[subprocess.Popen, Path]]()
 
 
 def pytest_configure(config: pytest.Config) -> None:

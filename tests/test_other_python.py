@@ -1,46 +1,40 @@
 """The committed results on a second Python (3.13, from pyenv): installed from the lock file into a
 fresh venv, the cache read, a figure plotted, the report written and the goldens compared.
 
-The venv gets the reading stack: every dependency but the training stack (torch, stable-baselines3,
-tensorboard), which on this Python is PyPI's CUDA build of torch, 5.3 GB in the venv. pybullet has no
-wheel for 3.13: pip compiles it once (minutes) and reuses the wheel it keeps (~/.cache/pip/wheels).
+The venv gets the reading stack (tests/second_python.py): every dependency but the training stack
+(torch, stable-baselines3, tensorboard), which on this Python is PyPI's CUDA build of torch, 5.3 GB
+in the venv; so the goldens' two trainings are not compared here.
 """
 
 import os
-import re
+import shutil
 import subprocess
-import tomllib
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+import second_python as py313
 
 from repro.paths import ROOT
 
-TRAINING_STACK = {"torch", "stable-baselines3", "tensorboard"}  # what only training and replays import
-INSTALL_TIMEOUT_S = 1200  # a cold pybullet build on a loaded 2-core machine took 468 s
-SECOND_PYTHONS = sorted(Path.home().glob(".pyenv/versions/3.13*/bin/python"))
-
-
-def reading_stack() -> list[str]:
-    """The project's dependencies (pyproject.toml) without the training stack, as pip requirements."""
-    dependencies = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
-    return [d for d in dependencies if re.split(r"[<>=!~ \[]", d, maxsplit=1)[0] not in TRAINING_STACK]
-
 
 @pytest.fixture(scope="module")
-def second_python(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A venv of Python 3.13 with the reading stack installed from constraints.txt."""
-    if not SECOND_PYTHONS:
+def second_python(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    """The venv's python: installed by the session's start (conftest), or here if it started none
+    (then removed here too: 700 MB)."""
+    if not py313.PYTHONS:
         if os.environ.get("CI"):
             pytest.fail("no Python 3.13 under ~/.pyenv/versions: CI checks the committed results on it")
         pytest.skip("no Python 3.13 under ~/.pyenv/versions")
-    venv = tmp_path_factory.mktemp("py313") / "venv"
-    subprocess.run([str(SECOND_PYTHONS[-1]), "-m", "venv", str(venv)], check=True, timeout=120)
-    python = venv / "bin" / "python"
-    install = subprocess.run([str(python), "-m", "pip", "install", "-q", "-c", str(ROOT / "constraints.txt"),
-                              *reading_stack()], capture_output=True, text=True, timeout=INSTALL_TIMEOUT_S)
-    assert install.returncode == 0, install.stderr[-3000:]
-    return python
+    started = os.environ.get(py313.VENV_ENV)
+    folder = Path(started) if started else tmp_path_factory.mktemp("py313")
+    if not started:
+        py313.start_install(folder)
+    try:
+        yield py313.wait_for_install(folder)
+    finally:
+        if not started:
+            shutil.rmtree(folder / "venv", ignore_errors=True)
 
 
 def repro_on(python: Path, *args: str, figures: Path) -> subprocess.CompletedProcess:
@@ -55,7 +49,7 @@ def test_the_lock_file_installs_the_stack_that_made_the_cache(second_python: Pat
     pinned = dict(line.split("==") for line in (ROOT / "constraints.txt").read_text().splitlines()
                   if line and not line.startswith("#"))
     code = "import importlib.metadata as m, sys; print(sys.version_info[:2], *(m.version(n) for n in sys.argv[1:]))"
-    names = [name for name in pinned if name not in TRAINING_STACK]
+    names = [name for name in pinned if name not in py313.TRAINING_STACK]
     shown = subprocess.run([str(second_python), "-c", code, *names], capture_output=True, text=True, check=True)
     assert shown.stdout.split() == ["(3,", "13)", *(pinned[name] for name in names)], shown.stdout
 
