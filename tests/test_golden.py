@@ -4,7 +4,8 @@ A run key trusts repro.behaviour.BEHAVIOUR to change whenever the numbers a run 
 these tests are what makes that trust earned. They compare exactly, in the environment that made the
 goldens (golden_reference.json names it: the lock file's wheels on Python 3.11): PyBullet and torch's
 CPU kernels reproduce bit for bit from one x86-64 machine of this project's kind to another. In any
-other environment they are skipped, and tests/test_doctor.py compares within tolerance instead.
+other environment they are skipped, and `repro doctor` compares within tolerance instead
+(tests/test_other_python.py runs it on Python 3.13).
 """
 
 import pytest
@@ -22,9 +23,9 @@ HOW_TO_FIX = (
 @pytest.fixture(scope="module")
 def measured_with_values(tmp_path_factory: pytest.TempPathFactory, request: pytest.FixtureRequest) -> dict:
     updating = request.config.getoption("--update-goldens")
-    if not updating and golden.load(golden.REFERENCE_FILE)["environment"] != golden.environment():
+    if not updating and not golden.made_the_goldens(golden.load(golden.REFERENCE_FILE)["environment"]):
         pytest.skip(f"bit for bit only where the goldens were made ({golden.load(golden.REFERENCE_FILE)['environment']}); "
-                    f"here {golden.environment()}: tests/test_doctor.py compares within tolerance")
+                    f"here {golden.environment()}: `repro doctor` compares within tolerance")
     measured = golden.measure_all(tmp_path_factory.mktemp("golden"))
     if updating:
         golden.write(measured, BEHAVIOUR)
@@ -44,7 +45,8 @@ def expected(measured: dict) -> dict:
 def test_the_reference_numbers_are_those_of_the_digests(measured_with_values: dict) -> None:
     """golden_reference.json, which other environments are compared with, holds this environment's
     numbers exactly: the same computations as the digests, made together."""
-    assert golden.reference(measured_with_values) == golden.load(golden.REFERENCE_FILE), (
+    made, stored = golden.reference(measured_with_values), golden.load(golden.REFERENCE_FILE)
+    assert {**made, "environment": None} == {**stored, "environment": None}, (
         "tests/golden_reference.json is not what the goldens' computations give here: regenerate both with "
         "python -m pytest tests/test_golden.py --update-goldens")
 

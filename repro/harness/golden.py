@@ -165,6 +165,14 @@ def environment() -> dict[str, str]:
     return {"python": platform.python_version(), **library_versions()}
 
 
+def made_the_goldens(recorded: dict[str, str]) -> bool:
+    """Whether this is the environment that made the goldens (`recorded`, from golden_reference.json):
+    the same library versions and Python minor version (a patch release changes no arithmetic)."""
+    here = environment()
+    return ({**recorded, "python": recorded["python"].rsplit(".", 1)[0]}
+            == {**here, "python": here["python"].rsplit(".", 1)[0]})
+
+
 def load(path: Path) -> dict[str, Any]:
     """goldens.json or golden_reference.json; outside a checkout, a message that says where they are."""
     try:
