@@ -184,8 +184,7 @@ def _cmd_doctor(args: argparse.Namespace) -> int:
             print(f"  {comparison.kind[:-1]} {comparison.text()}")
     verdict = golden.verdict(comparisons)
     identical = sum(c.verdict == "identical" for c in comparisons)
-    worst = max((c for c in comparisons if c.verdict != "identical"), key=lambda c: c.difference / (c.tolerance or 1e-300),
-                default=None)
+    worst = golden.largest(comparisons)
     largest = f"; the largest difference: {worst.case} {worst.what} by {worst.difference:.3g}" if worst else ""
     print(f"goldens: {verdict} ({identical} of {len(comparisons)} bit for bit{largest})")
     if not trainings:

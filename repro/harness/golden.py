@@ -250,6 +250,12 @@ def _flat(value: Any) -> list[float | None]:
     return [value]
 
 
+def largest(comparisons: list[Comparison]) -> Comparison | None:
+    """The case furthest from its reference, relative to its tolerance (None if all are identical)."""
+    differing = [c for c in comparisons if c.verdict != "identical"]
+    return max(differing, key=lambda c: math.inf if c.tolerance == 0 else c.difference / c.tolerance, default=None)
+
+
 def verdict(comparisons: list[Comparison]) -> str:
     """The environment's verdict: the worst of its cases."""
     for word in ("different", "within tolerance"):
