@@ -137,3 +137,6 @@ def test_a_run_of_other_code_stays_stale_whatever_its_versions(fig7_elsewhere: P
     assert "[stale: behaviour version 0" in line, line
     listed = repro("list", "fig7", results=fig7_elsewhere)
     assert "17 done, 1 missing" in listed.stdout, listed.stdout
+    cleaned = repro("clean", "fig7", "--stale", results=fig7_elsewhere)
+    assert "fig7: removed 1 run folder(s)" in cleaned.stdout and not folder.exists(), cleaned.stdout
+    assert len(list((fig7_elsewhere / "fig7").iterdir())) == 17, "the runs made elsewhere are kept"
