@@ -102,3 +102,12 @@ def test_without_torch_the_trainings_are_said_not_compared(as_made: dict, repro_
     assert asked == [False] and result.returncode == 0
     assert "goldens: identical (12 of 12 bit for bit)" in result.stdout
     assert "trainings not compared: they need torch, stable_baselines3, tensorboard, not all installed here" in result.stdout
+
+
+def test_an_installation_without_the_goldens_says_where_they_live(tmp_path, monkeypatch: pytest.MonkeyPatch,
+                                                                    repro_main) -> None:
+    """A plain `pip install .` ships no tests/: doctor exits 2 naming the file and why it is not there."""
+    monkeypatch.setattr(golden, "GOLDENS_FILE", tmp_path / "tests" / "goldens.json")
+    result = repro_main("doctor")
+    assert result.returncode == 2
+    assert f"{tmp_path / 'tests' / 'goldens.json'}: not found; the goldens live in a checkout of repro" in result.stderr
