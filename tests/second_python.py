@@ -28,15 +28,16 @@ def reading_stack() -> list[str]:
 
 
 def start_install(folder: Path) -> subprocess.Popen:
-    """Make folder/venv and install the reading stack there, in the background; the exit code goes to
-    folder/rc once done, pip's output to folder/install.log."""
+    """Make folder/venv and install the reading stack there, in the background and niced (a pybullet
+    build runs 4 compilers; the suite's own tests, some of them timed, go first); the exit code goes
+    to folder/rc once done, pip's output to folder/install.log."""
     venv = folder / "venv"
     pip = [str(venv / "bin" / "python"), "-m", "pip", "install", "-q", "-c", str(ROOT / "constraints.txt"),
            *reading_stack()]
     script = (f"({shlex.join([str(PYTHONS[-1]), '-m', 'venv', str(venv)])} && {shlex.join(pip)}) "
               f"> {shlex.quote(str(folder / 'install.log'))} 2>&1; echo $? > {shlex.quote(str(folder / 'rc.tmp'))}; "
               f"mv {shlex.quote(str(folder / 'rc.tmp'))} {shlex.quote(str(folder / 'rc'))}")
-    return subprocess.Popen(["bash", "-c", script], stdin=subprocess.DEVNULL, start_new_session=True)
+    return subprocess.Popen(["nice", "-n", "10", "bash", "-c", script], stdin=subprocess.DEVNULL, start_new_session=True)
 
 
 def wait_for_install(folder: Path) -> Path:
