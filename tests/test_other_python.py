@@ -64,10 +64,15 @@ def test_the_committed_cache_reads_as_done_and_made_elsewhere(second_python: Pat
     assert "18 runs: 18 done" in listed.stdout, listed.stdout + listed.stderr
 
 
-def test_a_figure_and_the_report_come_out_as_committed_labelled_with_the_cache_environment(
+def test_the_figures_and_the_report_come_out_as_committed_labelled_with_the_cache_environment(
         second_python: Path, tmp_path: Path) -> None:
-    plotted = repro_on(second_python, "plot", "fig7", figures=tmp_path)
-    assert plotted.returncode == 0 and (tmp_path / "fig7.png").stat().st_size > 10_000, plotted.stdout + plotted.stderr
+    for profile in ("literal", "adapted"):
+        plotted = repro_on(second_python, "plot", "all", "--profile", profile, figures=tmp_path)
+        assert plotted.returncode == 0, plotted.stdout + plotted.stderr
+        assert "not rendered: loading a policy needs torch, stable_baselines3" in plotted.stdout, plotted.stdout
+    drawn = {path.name for path in (ROOT / "paper_figures").glob("fig*.png")
+             if not path.name.startswith(("fig10_", "fig11_", "fig16_"))}  # the snapshots load policies (torch)
+    assert drawn <= {path.name for path in tmp_path.glob("*.png")}, sorted(drawn)
     written = repro_on(second_python, "report", figures=tmp_path)
     assert written.returncode == 0, written.stderr
     assert (tmp_path / "REPORT.csv").read_text() == (ROOT / "paper_figures" / "REPORT.csv").read_text()

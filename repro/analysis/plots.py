@@ -12,6 +12,7 @@ means with bootstrap CIs (online_stats). Runs that are missing, partial or corru
 """
 
 import csv
+import importlib.util
 import math
 import textwrap
 from dataclasses import dataclass
@@ -31,6 +32,7 @@ from repro.sim.robots import CONTROL_DT_S
 FIG_SIZE_IN = (9.0, 5.6)
 DPI = 100  # with FIG_SIZE_IN: 900 x 560 px PNGs
 SMOKE_LABEL = "SHORTENED (smoke) RUN"
+POLICY_NEEDS = ("torch", "stable_baselines3")  # what a snapshot's policy loads with
 FOOTER_MISSING_SHOWN = 4  # the footer names a few missing runs; stdout names them all
 RANGE_FILE = "range.csv"
 
@@ -624,11 +626,16 @@ def _plot_snapshots(spec: Spec, smoke: bool) -> list[Path]:
             states_text = "; ".join(f"{name} ({why})" for name, why in unavailable.items())
             print(f"{spec.figure} {gait}: no complete run to render: {states_text}")
             continue
+        out = paths.figures_dir() / f"{spec.figure}_{gait}{'_smoke' if smoke else ''}.png"
+        lacking = [name for name in POLICY_NEEDS if importlib.util.find_spec(name) is None]
+        if lacking:  # a reading-only install (no training stack) still draws every other figure
+            print(f"{spec.figure} {gait}: not rendered: loading a policy needs {', '.join(lacking)}, not installed "
+                  f"here; {out} {'kept as drawn before' if out.is_file() else 'not drawn'}")
+            continue
         from repro.analysis.render import (
             render,  # the simulator, only when there is a policy to show
         )
 
-        out = paths.figures_dir() / f"{spec.figure}_{gait}{'_smoke' if smoke else ''}.png"
         out.parent.mkdir(parents=True, exist_ok=True)
         written += render(gait, result_dir(done[0]) / POLICY_FILE, out, None)
         print(f"{spec.figure} {gait}: wrote {out} from {done[0].name}{' (' + SMOKE_LABEL + ')' if smoke else ''}")
