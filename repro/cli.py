@@ -28,6 +28,10 @@ from repro.harness.launch import BACKENDS, count_text, launch, live_progress
 from repro.harness.spec import RunConfig, Spec, expand, figure_names, load_spec
 
 
+# module -> requirement of what training, replays and exports import (plots, the report, list and status don't)
+TRAINING_STACK = {"torch": "torch==2.13.0", "stable_baselines3": "stable-baselines3", "tensorboard": "tensorboard"}
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse that raises ReproError (message + exit 2 via main) instead of exiting itself."""
 
@@ -556,6 +560,13 @@ def main(argv: list[str] | None = None) -> int:
     except ReproError as exc:
         print(f"repro: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except ModuleNotFoundError as exc:
+        if exc.name not in TRAINING_STACK:
+            raise
+        print(f"repro: error: this command loads or trains a policy, which needs {exc.name}; an install that only "
+              f"reads the cache has none: pip install -c constraints.txt {' '.join(TRAINING_STACK.values())}",
+              file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("repro: interrupted", file=sys.stderr)
         return 130

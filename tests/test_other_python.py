@@ -88,3 +88,11 @@ def test_the_goldens_agree_within_tolerance(second_python: Path, tmp_path: Path)
     verdict = next(line for line in doctor.stdout.splitlines() if line.startswith("goldens: "))
     assert verdict.startswith(("goldens: identical (12 of 12", "goldens: within tolerance")), doctor.stdout
     assert "trainings not compared: they need torch" in doctor.stdout
+
+
+def test_without_the_training_stack_a_policy_command_says_what_to_install(second_python: Path, tmp_path: Path) -> None:
+    run = next(folder for folder in sorted((ROOT / "results" / "fig8").iterdir()) if (folder / "policy.zip").is_file())
+    exported = repro_on(second_python, "export", str(run), "--out", str(tmp_path / "actor.pt"), figures=tmp_path)
+    assert exported.returncode == 2 and "Traceback" not in exported.stderr, exported.stderr
+    assert "needs torch; an install that only reads the cache has none: pip install -c constraints.txt torch==2.13.0" \
+        in exported.stderr
