@@ -20,7 +20,7 @@ from repro.analysis.judge import Bound, CheckResult, Contrast, judged, number_te
 from repro.analysis.measures import MEASURES
 from repro.analysis.plots import FigureRanges, FigureRuns, Group
 from repro.files import POLICY_FILE, read_json
-from repro.harness.cache import run_dir, run_key
+from repro.harness.elsewhere import recorded_key, result_dir
 from repro.sim.robots import load_robot
 
 PART = "behaviour"
@@ -55,7 +55,7 @@ def load_replays(figure: str, runs: FigureRuns) -> Replays | None:
     own multi-episode file, then its literal figure's (a profile shares runs with it by key), then the
     older single-episode files in the same order."""
     configs = {c.name: c for g in runs.groups for c in g.configs}
-    kept = all((run_dir(c) / POLICY_FILE).is_file() for c in configs.values())
+    kept = all((result_dir(c) / POLICY_FILE).is_file() for c in configs.values())
     literal = figure.split("_")[0]
     episodes: dict[str, list[dict[str, str]]] = {}
     source_of: dict[str, str] = {}
@@ -77,7 +77,7 @@ def load_replays(figure: str, runs: FigureRuns) -> Replays | None:
                 if row["run"] == "feedforward alone":
                     alone.setdefault(row["curve"], []).append(row)
                 elif row["run"] in configs and row["run"] not in episodes:
-                    if recorded.get(row["run"], {}).get("key") == run_key(configs[row["run"]]):
+                    if recorded.get(row["run"], {}).get("key") == recorded_key(result_dir(configs[row["run"]])):
                         mine.setdefault(row["run"], []).append(row)
                     else:
                         stale.append(row["run"])

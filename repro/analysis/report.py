@@ -162,7 +162,8 @@ def _undecided_section(by_profile: ByProfile, most: int) -> list[str]:
     return lines + [""]
 
 
-def _markdown(by_profile: ByProfile, figures: list[FigureRuns], load: Loader, online: list[str] = ()) -> str:
+def _markdown(by_profile: ByProfile, figures: list[FigureRuns], load: Loader, online: list[str] = (),
+              made_with: list[str] = ()) -> str:
     claims = load_claims()
     others = [p for p in by_profile if p != LITERAL]
     commits = sorted({c for rs in by_profile.values() for r in rs for c in r.commits})
@@ -173,6 +174,7 @@ def _markdown(by_profile: ByProfile, figures: list[FigureRuns], load: Loader, on
         "Written by `repro report` from the run cache (results/) and the replays (results/replays/) by the checks "
         "and margins of repro/data/claims.toml; no number is typed by hand. Commit(s) of the runs used: "
         + (", ".join(commits) or "none") + ".",
+        *(f"Runs made with other library versions than this machine's: {label}." for label in made_with),
         "",
         "## Summary",
         "",
@@ -341,7 +343,8 @@ def write_report() -> None:
             profile_plot.write_profile(runs, reward_checks.curves(runs, claims.settings.early_fraction))
     online = [online_summary(spec) for spec in map(load_spec, figure_names())
               if spec.kind == "online" and run_folders(spec.figure)]
-    atomic_write_text(out_dir / "REPORT.md", _markdown(by_profile, figures, load, online))
+    made_with = sorted({label for data in load.cache.values() for label in getattr(data, "made_with", ())})
+    atomic_write_text(out_dir / "REPORT.md", _markdown(by_profile, figures, load, online, made_with))
     atomic_write_text(out_dir / "REPORT.csv", _csv(by_profile))
     for profile, rs in by_profile.items():
         for r in rs:
