@@ -20,7 +20,7 @@ from repro.analysis.judge import Bound, CheckResult, Contrast, judged, number_te
 from repro.analysis.measures import MEASURES
 from repro.analysis.plots import FigureRanges, FigureRuns, Group
 from repro.files import POLICY_FILE, read_json
-from repro.harness.elsewhere import recorded_key, result_dir
+from repro.harness.elsewhere import result_dir, result_key
 from repro.sim.robots import load_robot
 
 PART = "behaviour"
@@ -77,7 +77,7 @@ def load_replays(figure: str, runs: FigureRuns) -> Replays | None:
                 if row["run"] == "feedforward alone":
                     alone.setdefault(row["curve"], []).append(row)
                 elif row["run"] in configs and row["run"] not in episodes:
-                    if recorded.get(row["run"], {}).get("key") == recorded_key(result_dir(configs[row["run"]])):
+                    if recorded.get(row["run"], {}).get("key") == result_key(configs[row["run"]]):
                         mine.setdefault(row["run"], []).append(row)
                     else:
                         stale.append(row["run"])

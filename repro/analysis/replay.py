@@ -21,7 +21,7 @@ from repro.analysis.measures import MEASURES
 from repro.errors import ReproError
 from repro.files import POLICY_FILE, atomic_write_json, atomic_write_text, csv_text, read_json
 from repro.harness.cache import policy_unavailable, run_commit
-from repro.harness.elsewhere import recorded_key, result_dir
+from repro.harness.elsewhere import result_dir, result_key
 from repro.harness.spec import RunConfig, Spec, expand
 
 FEEDFORWARD = "feedforward alone"
@@ -75,7 +75,7 @@ def check_nothing_lost(spec: Spec, configs: list[RunConfig], smoke: bool, noise:
         raise ReproError(f"{record}: unreadable ({error}); it names the runs its CSV replayed. Restore it "
                          "(git checkout), or delete it and its CSV to write them anew.") from None
     lost = [config for config in configs if config.name in before
-            and before[config.name].get("key") == recorded_key(result_dir(config))
+            and before[config.name].get("key") == result_key(config)
             and policy_unavailable(result_dir(config)) is not None]
     if lost:
         names = ", ".join(config.name for config in lost)
@@ -145,7 +145,7 @@ def write(spec: Spec, replays: list[Replay], smoke: bool, noise: bool) -> Path:
              "pitch_deg": e.mean_abs_rpy_deg[1], "yaw_deg": e.mean_abs_rpy_deg[2], "foot_lift_cm": e.foot_lift_cm,
              "flight_pct": e.flight_pct, "min_foot_air_pct": e.min_foot_air_pct, "joint_error_deg": e.mean_joint_error_deg}
             for r in replays for i, e in enumerate(r.episodes)]
-    sources = {r.run: {"key": recorded_key(result_dir(r.config)), "git_commit": run_commit(result_dir(r.config))}
+    sources = {r.run: {"key": result_key(r.config), "git_commit": run_commit(result_dir(r.config))}
                for r in replays if r.config is not None}
     atomic_write_json(out.with_suffix(".json"), {
         **meta_base(), "spec": str(spec.path), "smoke": smoke,
@@ -186,7 +186,7 @@ def replay_behaviour(spec: Spec, smoke: bool, episodes: int, spread_rad: float,
         for noise in (False, True):
             add(curve_name(config), config.name, config.seed, "noise" if noise else "deterministic",
                 evaluate(config.gait, folder / POLICY_FILE, episodes, noise, start_spread_rad=spread_rad))
-        sources[config.name] = {"key": recorded_key(folder), "git_commit": run_commit(folder)}
+        sources[config.name] = {"key": result_key(config), "git_commit": run_commit(folder)}
     return rows, sources, missing
 
 

@@ -7,7 +7,8 @@ training (repro.harness.launch) decides whether versions matter.
 from pathlib import Path
 
 from repro.files import CONFIG_FILE, read_json
-from repro.harness.cache import FINISHED, canonical_json, key_ingredients, library_versions, run_dir, run_state
+from repro.harness.cache import (FINISHED, canonical_json, key_ingredients, library_versions, run_dir, run_key,
+                                 run_state)
 from repro.harness.spec import RunConfig
 
 
@@ -65,3 +66,10 @@ def recorded_key(folder: Path) -> str | None:
     except (OSError, ValueError, AttributeError):
         return None
     return key if isinstance(key, str) else None
+
+
+def result_key(config: RunConfig) -> str | None:
+    """The key of the run a reader takes for `config` (result_dir): its own key here, else the key the run
+    made elsewhere recorded; what replay files name their runs by."""
+    folder = result_dir(config)
+    return run_key(config) if folder == run_dir(config) else recorded_key(folder)
