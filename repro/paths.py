@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from repro.errors import ReproError
+from repro.files import atomic_write_bytes
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 # Where the code is (a checkout when installed editable): only for the code's git commit in run
@@ -118,8 +119,6 @@ workspace = 1
 def init_workspace(folder: Path) -> list[Path]:
     """Make `folder` a workspace: experiments/ (the paper's specs), a README, the marker. Files that
     exist are kept as they are (a second init changes nothing); returns the files written."""
-    import shutil
-
     folder = folder.resolve()
     if folder.exists() and not folder.is_dir():
         raise ReproError(f"{folder}: not a folder; `repro init DIR` makes DIR a workspace")
@@ -133,14 +132,14 @@ def init_workspace(folder: Path) -> list[Path]:
     specs = sorted(p for p in PAPER_SPECS_DIR.rglob("*.toml") if p.is_file())
     if not specs:
         raise ReproError(f"{PAPER_SPECS_DIR}: the paper's specs are missing from this installation of repro")
-    for source in specs:
+    for source in specs:  # each whole (atomic_write_bytes), so a full disk never leaves a spec half written
         target = folder / "experiments" / source.relative_to(PAPER_SPECS_DIR)
         if not target.exists():
             target.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(source, target)
+            atomic_write_bytes(target, source.read_bytes())
             written.append(target)
-    for name, text in (("README.md", WORKSPACE_README), (MARKER, MARKER_TEXT)):
+    for name, text in (("README.md", WORKSPACE_README), (MARKER, MARKER_TEXT)):  # the marker last
         if not (folder / name).exists():
-            (folder / name).write_text(text)
+            atomic_write_bytes(folder / name, text.encode("utf-8"))
             written.append(folder / name)
     return written
