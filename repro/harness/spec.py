@@ -25,6 +25,7 @@ from pydantic.fields import FieldInfo
 
 from repro import paths
 from repro.errors import ReproError
+from repro.files import MAX_TIMESTEPS, safe_name
 from repro.schema import Table, Text, Within, load_table, one_of
 from repro.sim.action import ACTION_ORIGINS, K_B_RANGE, OBSERVATIONS
 from repro.sim.action import METHODS as ACTION_METHODS
@@ -63,30 +64,41 @@ def _not_normalised(normalise: bool) -> bool:
     return normalise
 
 
-LayerWidths = Annotated[list[Annotated[int, Within(1)]], Field(min_length=1, description="hidden layer widths")]
+# Bounds that keep every setting within what torch, float32 and this kind of machine take (each far
+# beyond any study): a value past them fails here, with its key, not as an allocation of terabytes,
+# a float32 overflow or a run that diverges at once and is cached as a result.
+MAX_WIDTH, MAX_LAYERS = 4096, 16  # a 4096 x 4096 layer is 64 MB of float32 weights, x4 with Adam and gradients
+MAX_BUFFER = 2**20  # samples per update: ~51x the paper's; observations, actions and values fit in < 1 GB
+MAX_ENVS = 128  # PyBullet worlds in one process (each ~20 MB); docs/performance.md measured 8-32
+MAX_EPOCHS = 1000
+MAX_SMOOTHING = 10_000  # curve rows in one smoothing window
+LOG_STD_INIT_RANGE = (-10.0, 1.0)  # std e^-10 .. e: above it, exploration is noise on actions in [-1, 1]
+# (and the divergence rule of repro/rl/train.py, log_std > 2, would stop the run at its first update)
+LayerWidths = Annotated[list[Annotated[int, Within(1, MAX_WIDTH)]],
+                        Field(min_length=1, max_length=MAX_LAYERS, description="hidden layer widths")]
 
 
 class PpoSettings(Table):
     """repro/data/ppo.toml, every setting with its type and range (the file says why each value);
     each Literal lists the values repro/rl/train.py builds."""
 
-    batch_size: Annotated[int, Within(2)]
-    buffer_size: Annotated[int, Within(2)]
+    batch_size: Annotated[int, Within(2, MAX_BUFFER)]
+    buffer_size: Annotated[int, Within(2, MAX_BUFFER)]
     learning_rate: Annotated[float, Within(1e-12, 1e3)]  # 1e3 diverges in one update; ~3e37 overflows torch's float
-    ent_coef: Annotated[float, Within(0.0)]
-    clip_range: Annotated[float, Within(1e-12)]
+    ent_coef: Annotated[float, Within(0.0, 1.0)]  # the paper's 0.005; 1e300 overflows the loss
+    clip_range: Annotated[float, Within(1e-12, 100.0)]  # the paper's 0.2; 1e308 overflows float32
     gae_lambda: Annotated[float, Within(0.0, 1.0)]
-    n_epochs: Annotated[int, Within(1)]
+    n_epochs: Annotated[int, Within(1, MAX_EPOCHS)]
     actor_hidden: LayerWidths
     critic_hidden: LayerWidths
     gamma: Annotated[float, Within(0.0, 1.0)]
     lr_schedule: Literal["constant", "linear"]
     normalize_observations: Annotated[bool, AfterValidator(_not_normalised)]
     activation: Literal["tanh", "relu", "silu", "elu"]
-    log_std_init: Annotated[float, Within()]
-    max_grad_norm: Annotated[float, Within(1e-12)]
-    vf_coef: Annotated[float, Within(0.0)]
-    n_envs: Annotated[int, Within(1)]
+    log_std_init: Annotated[float, Within(*LOG_STD_INIT_RANGE)]
+    max_grad_norm: Annotated[float, Within(1e-12, 1e12)]  # ML-Agents' "no clip" is 1e9
+    vf_coef: Annotated[float, Within(0.0, 1e3)]
+    n_envs: Annotated[int, Within(1, MAX_ENVS)]
     adam_eps: Annotated[float, Within(1e-12, 1.0)]
     action_mean_scale: Annotated[float, Within(1e-3, 1e3)]
     ratio: Literal["joint", "per_dim"]
@@ -216,6 +228,7 @@ Gait = Annotated[str, AfterValidator(_gait)]
 Mix = Annotated[str, AfterValidator(_mix)]
 KbValue = Annotated[float, Within(*K_B_RANGE)]
 Seeds = Annotated[int, Within(1, MAX_SEEDS)]
+Steps = Annotated[int, Within(1, MAX_TIMESTEPS)]
 JointRatios = Annotated[dict[Annotated[str, AfterValidator(_joint_or_kind)], KbValue], _some(
     "a table of joint kind or joint name = ratio, e.g. { hip_roll = 0.15 }")]
 EACH_GIVES_RUNS = "each value gives runs of its own"
@@ -239,7 +252,7 @@ class SpecKind(Table):
 class PlotTable(Table):
     """[plot] of an online spec: its curves' smoothing."""
 
-    smoothing: Annotated[int, Within(1)] | None = None
+    smoothing: Annotated[int, Within(1, MAX_SMOOTHING)] | None = None
 
 
 class CurvesPlotTable(PlotTable):
@@ -253,7 +266,7 @@ class CurvesPlotTable(PlotTable):
 class SmokeTable(Table):
     """[smoke]: the CI-sized version of a curves spec: same grid, fewer steps and seeds, smaller PPO batches."""
 
-    steps: Annotated[int, Within(1)]
+    steps: Steps
     seeds: Seeds = DEFAULT_SMOKE_SEEDS
     ppo: PpoOverrides = PpoOverrides()
 
@@ -291,7 +304,7 @@ class CurvesSpec(SpecFile):
     k_b: Annotated[list[KbValue], _some(f"a non-empty list of numbers in [{K_B_RANGE[0]}, {K_B_RANGE[1]}]"),
                    _each_once(EACH_GIVES_RUNS)] | None = None
     reward: Mix | None = None  # in place of each gait's
-    steps: Annotated[int, Within(1)]  # at least one PPO update: checked when the full runs expand
+    steps: Steps  # at least one PPO update: checked when the full runs expand
     seeds: Seeds = DEFAULT_SEEDS
     ppo: PpoOverrides = Field(PpoOverrides(), description=PPO_OVER_DEFAULTS)
     smoke: SmokeTable = SmokeTable.model_validate(DEFAULT_SMOKE)
@@ -672,6 +685,7 @@ def load_spec(figure: str, profile: str | None = None) -> Spec:
 
 def _load(path: Path, chain: tuple[Path, ...], profile: str | None = None) -> Spec:
     """The spec at `path` under `profile` (default its own): the literal one as it is; another as figure FIG_PROFILE."""
+    safe_name(path.stem, f"{path}: the figure name (the file's name without .toml)")
     raw = read_toml(path, "spec")
     table = load_table(SPEC_MODELS[load_table(SpecKind, path, raw).kind], path, raw)
     name = profile or table.profile or LITERAL
