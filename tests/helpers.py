@@ -55,14 +55,17 @@ CONFIG = expand(load_spec("fig7"), smoke=True)[0]  # a run config for folders wr
 
 
 def write_run(config: RunConfig, rewards: Sequence[float], lengths: Sequence[float] | None = None) -> Path:
-    """A complete run folder: config, meta (complete), one curve row per PPO iteration, a policy zip."""
+    """A complete run folder: config, meta (complete), one curve row per PPO iteration (the last at the
+    run's steps at least, as a finished run's curve reaches them), a policy zip."""
     folder = run_dir(config)
     folder.mkdir(parents=True, exist_ok=True)
     atomic_write_json(folder / CONFIG_FILE, {"config": config.to_dict()})
     atomic_write_json(folder / META_FILE, {"status": "complete", "git_commit": COMMIT, "git_dirty": False})
     lengths = [1000.0] * len(rewards) if lengths is None else lengths
     step = config.ppo["buffer_size"]
-    rows = [f"{(i + 1) * step},{r},1.0,{n},4,0,{i},1000" for i, (r, n) in enumerate(zip(rewards, lengths))]
+    steps = [(i + 1) * step for i in range(len(rewards))]
+    steps[-1] = max(steps[-1], config.steps)
+    rows = [f"{t},{r},1.0,{n},4,0,{i},1000" for i, (t, r, n) in enumerate(zip(steps, rewards, lengths))]
     atomic_write_text(folder / CURVE_FILE, CURVE_HEADER + "\n".join(rows) + "\n")
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w") as archive:

@@ -338,7 +338,7 @@ def test_a_twin_is_a_finished_run_with_the_whole_key_never_a_range_folder_named_
 
     folder("fig12", key, **{"range.csv": "factor,fell\n1.0,0\n"})  # fig12's output for that run: not a run
     folder("other", key[:12] + "d" * 52, **{"meta.json": '{"status": "complete"}', "curve.csv": curve_text(2)})
-    unfinished = folder("fig6", key, **{"meta.json": '{"status": "running"}', "curve.csv": curve_text(1)})
+    unfinished = folder("fig6", key, **{"meta.json": '{"status": "running"}', "curve.csv": curve_text(2)})
     assert find_twin(here, key) is None  # same 12 characters, other key; unfinished; a range folder
     (unfinished / "meta.json").write_text('{"status": "complete"}')
     assert find_twin(here, key) == unfinished

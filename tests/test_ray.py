@@ -53,7 +53,8 @@ def test_ray_backend_fills_the_same_cache_as_the_local_one(tmp_path: Path, repro
         assert a.keys() == b.keys() and all((a[k] == b[k]).all() for k in a)
         meta = json.loads((mine / "meta.json").read_text())
         assert meta["status"] == "complete" and meta["backend"] == "ray" and meta["driver"] == meta["hostname"]
-        assert (mine / "ckpt" / "state.json").is_file() and (mine / "worker.log").is_file()
+        assert not (mine / "ckpt").exists() and (mine / "worker.log").is_file(), "a finished run drops its checkpoint"
+        assert set(meta["digests"]) == {"curve.csv", "policy.zip"}
 
     again = repro(*args, "--backend", "ray", results=tmp_path / "ray" / "results")
     assert again.returncode == 0 and again.stdout.splitlines()[-1].startswith("2 runs: 2 cache hit")
@@ -92,7 +93,7 @@ def test_a_run_whose_worker_dies_keeps_its_checkpoint_others_finish_and_rerun_re
     meta = json.loads((victim / "meta.json").read_text())
     assert meta["status"] == "complete" and meta["resumed_from_steps"] == checkpoint
     assert [attempt["status"] for attempt in meta["previous_attempts"]] == ["failed"]
-    assert len(list((victim / "ckpt").glob("model_*.zip"))) == 1
+    assert not (victim / "ckpt").exists(), "a finished run drops its checkpoint"
     assert not list(Path(tempfile.gettempdir()).glob(f"repro-ray-{pid}-*")), "the next task removed the leftover"
 
 

@@ -7,6 +7,7 @@ instead of silently reusing a stale result, while a refactor or a comment retrai
 files themselves are written whole by repro.files.
 """
 
+import errno
 import fcntl
 import hashlib
 import json
@@ -26,9 +27,11 @@ from filelock import FileLock, Timeout
 
 from repro import paths
 from repro.behaviour import BASELINES, BEHAVIOUR
-from repro.errors import ReproError
+from repro.errors import ReproError, user_os_error
 from repro.files import (
     CKPT_DIR,
+    DIGESTED,
+    DIGESTS,
     CKPT_STATE,
     CONFIG_FILE,
     CURVE_FILE,
@@ -41,7 +44,10 @@ from repro.files import (
     atomic_write_text,
     parse_curve,
     read_curve,
+    digest_mismatch,
+    file_digests,
     read_json,
+    safe_name,
 )
 from repro.harness.spec import RunConfig
 from repro.tomlfile import read_toml
@@ -161,8 +167,10 @@ def stale_reason(folder: Path, config: RunConfig) -> str | None:
 
 
 def run_dir(config: RunConfig, key: str | None = None) -> Path:
-    """The run's folder; pass its `key` if already computed (the key reads the run's data files)."""
-    return paths.results_dir() / config.figure / f"{config.name}-{(key or run_key(config))[:12]}"
+    """The run's folder; pass its `key` if already computed (the key reads the run's data files).
+    Its figure and name are each one folder name (a config.json edited by hand could say '..')."""
+    name = f"{safe_name(config.name, 'run name')}-{(key or run_key(config))[:12]}"
+    return paths.results_dir() / safe_name(config.figure, "figure name") / name
 
 
 # --- reading run files ---------------------------------------------------------------------------
@@ -203,6 +211,7 @@ class RunState:
     error: str | None = None
     problems: tuple[str, ...] = ()
     config: RunConfig | None = None
+    verified: bool = False  # a finished run whose meta.json digests match its curve (and policy)
 
     def describe(self) -> str:
         if self.state == "corrupt":
@@ -232,24 +241,63 @@ def run_state(folder: Path) -> RunState:
     config: RunConfig | None = parsed.get(CONFIG_FILE)
     meta = parsed.get(META_FILE, {})
     smoke = bool(config and config.smoke)
+    status = meta.get("status")
+    if status == "complete":
+        problems += _finished_problems(folder, meta, config, parsed.get(CURVE_FILE))
     if problems:
-        return RunState("corrupt", smoke=smoke, meta_status=meta.get("status"), problems=tuple(problems), config=config)
+        return RunState("corrupt", smoke=smoke, meta_status=status, problems=tuple(problems), config=config)
     curve = parsed.get(CURVE_FILE) or []
     resumes_at = parsed.get(f"{CKPT_DIR}/{CKPT_STATE}", 0)
     steps = max(int(curve[-1]["timesteps"]) if curve else 0, resumes_at)
-    status = meta.get("status")
     common = {"resumes_at": resumes_at, "smoke": smoke, "meta_status": status, "error": meta.get("error"),
               "config": config}
-    # Done = the launcher marked it complete (only after train wrote policy.zip) and its curve parses.
-    # policy.zip itself may be absent: git keeps only the policies Figs. 10-12 need (.gitignore), and
-    # a fresh clone must still see the other finished runs as results, never retrain over them.
-    if status == "complete" and curve:
-        return RunState("done", steps=steps, **common)
+    # Done = the launcher marked it complete (only after train wrote policy.zip), with its config and a
+    # curve that reaches the run's own steps (_finished_problems). policy.zip itself may be absent: git
+    # keeps only the policies Figs. 10-12 need (.gitignore), and a fresh clone must still see the
+    # other finished runs as results, never retrain over them.
+    if status == "complete":
+        return RunState("done", steps=steps, verified=isinstance(meta.get(DIGESTS), dict), **common)
     if status == "diverged":  # PPO's numbers blew up: the run's outcome, with its curve up to there
-        return RunState("diverged", steps=steps, **common)
+        diverged = meta.get("diverged")
+        at = diverged.get("steps") if isinstance(diverged, dict) else None
+        return RunState("diverged", steps=max(steps, at if isinstance(at, int) else 0), **common)
     if steps > 0 or POLICY_FILE in parsed:
         return RunState("partial", steps=steps, **common)
     return RunState("missing", **common)
+
+
+def _finished_problems(folder: Path, meta: dict[str, Any], config: RunConfig | None,
+                       curve: list[dict[str, float | int]] | None) -> list[str]:
+    """What keeps a run that meta.json calls complete from being a result: a missing config.json
+    (its labels, smoke among them), a curve that falls short of the run's own steps (cut or edited),
+    a file whose sha256 differs from the one the run recorded (swapped, edited or damaged)."""
+    problems = []
+    if not (folder / CONFIG_FILE).exists():
+        problems.append(f"{CONFIG_FILE}: missing, though {META_FILE} says complete")
+    if not curve and not (folder / CURVE_FILE).exists():
+        problems.append(f"{CURVE_FILE}: missing, though {META_FILE} says complete")
+    elif config is not None and curve is not None and int(curve[-1]["timesteps"] if curve else 0) < config.steps:
+        last = int(curve[-1]["timesteps"]) if curve else 0
+        problems.append(f"{CURVE_FILE}: short, ends at {last:,} of the run's {config.steps:,} steps")
+    for name in DIGESTED:
+        if (folder / name).is_file():
+            mismatch = digest_mismatch(folder / name, meta)
+            if mismatch:
+                problems.append(mismatch)
+    return problems
+
+
+def record_digests(folder: Path) -> bool:
+    """Record in a done run's meta.json the sha256 of its curve.csv and policy.zip as they are now,
+    if it has none yet (runs finished before runs recorded them); True if it wrote them. Under the
+    run's lock, so a training run is never written to."""
+    with run_lock(folder):
+        state = run_state(folder)
+        meta = read_json(folder / META_FILE) if state.state == "done" else {}
+        if state.state != "done" or DIGESTS in meta:
+            return False
+        atomic_write_json(folder / META_FILE, {**meta, DIGESTS: file_digests(folder)})
+        return True
 
 
 def policy_unavailable(folder: Path, state: RunState | None = None) -> str | None:
@@ -450,13 +498,20 @@ def run_lock(folder: Path) -> Iterator[None]:
     nor truncated by a waiter (filelock opens it as it is and keeps it on release), so the pid stays
     the holder's and every process locks the same file.
     """
-    folder.mkdir(parents=True, exist_ok=True)
     lock = FileLock(folder / LOCK_FILE, timeout=LOCK_PATIENCE_S, mode=0o644, preserve_lock_file=True,
                     on_acquired=_write_pid)
     try:
+        if (folder / LOCK_FILE).is_dir():  # filelock would wait on it until its timeout, then say "busy"
+            raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(folder / LOCK_FILE))
+        folder.mkdir(parents=True, exist_ok=True)
         lock.acquire()
     except Timeout:
         raise RunBusy(folder, _pid_in(folder / LOCK_FILE)) from None
+    except OSError as exc:  # a file where the figure's folder belongs, a full disk, no permission
+        message = user_os_error(exc)
+        if message is None:
+            raise
+        raise ReproError(f"cannot take the lock of run {folder}: {message}") from None
     try:
         yield
     finally:

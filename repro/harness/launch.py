@@ -13,11 +13,12 @@ import sys
 import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol, Self, TextIO
 
-from repro.errors import ReproError
+from repro.errors import ReproError, user_os_error
 from repro.files import LOCK_FILE, PROGRESS_FILE, read_json
 from repro.harness.cache import (
     FINISHED,
@@ -32,7 +33,14 @@ from repro.harness.cache import (
     run_state,
 )
 from repro.harness.spec import RunConfig
-from repro.harness.worker import RunRequest, init_worker, meta_base, train_request, worker_context
+from repro.harness.worker import (
+    RunRequest,
+    forkserver_gone,
+    init_worker,
+    meta_base,
+    train_request,
+    worker_context,
+)
 
 if TYPE_CHECKING:
     from rich.progress import Progress, TaskID
@@ -59,7 +67,11 @@ class LocalBackend:
     def submit(self, request: RunRequest) -> Future:
         pool = ProcessPoolExecutor(1, mp_context=worker_context(), initializer=init_worker,
                                    initargs=(self._takes_ctrl_c,))
-        future = pool.submit(train_request, request)
+        try:
+            future = pool.submit(train_request, request)
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
         self._pools[future] = pool
         return future
 
@@ -130,41 +142,60 @@ def launch(
         if not train:
             for run in queue + [twin for waiting in twins.values() for twin in waiting]:
                 display.finish(run, "not trained", "--no-train")
-            return display.summary(resume_hint)
+            return display.summary(resume_hint, force)
         pool = BACKENDS[backend](**(backend_options or {}))
         base = meta_base()
         active: dict[Future, _Run] = {}
+        previous_term = signal.signal(signal.SIGTERM, _sigterm_as_ctrl_c)  # `kill PID`, a scheduler's preemption
         try:
             while queue or active:
                 while queue and len(active) < jobs:
-                    run = queue.pop(0)
+                    run = queue[0]  # left in the queue until submitted: a Ctrl-C meanwhile counts it "not started"
                     run.started = time.monotonic()
+                    try:
+                        future = pool.submit(RunRequest(run.config.to_dict(), str(run.folder), base, force))
+                    except (OSError, EOFError, BrokenProcessPool) as exc:  # e.g. the forkserver was killed
+                        queue.pop(0)
+                        display.finish(run, "failed", f"could not start a worker process ({type(exc).__name__}: "
+                                                      f"{exc}); rerun to resume from the last checkpoint")
+                        continue
+                    queue.pop(0)
                     run.status = "running"
-                    future = pool.submit(RunRequest(run.config.to_dict(), str(run.folder), base, force))
                     active[future] = run
                     resume = f" (resuming at {run.resumes_at:,} steps)" if run.resumes_at and not force else ""
                     display.event(run, "start", f"{run.config.steps:,} steps{resume}")
                 finished, _ = wait(active, timeout=REFRESH_S, return_when=FIRST_COMPLETED)
                 for future in finished:
-                    run = active.pop(future)
+                    run = active[future]
                     _collect(future, run, pool, display)
+                    del active[future]
                     queue += [twin for twin in twins.pop(run.key, []) if not _take_twin(twin, display)]
                 display.refresh(list(active.values()))
         except KeyboardInterrupt:
             previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # wait for the runs' last writes undisturbed
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
             try:
-                display.note(f"Ctrl-C: stopping {len(active)} running run(s) at their last checkpoint ...")
+                display.note(f"stopping {len(active)} running run(s) at their last checkpoint ...")
                 for child in multiprocessing.active_children():  # a Ctrl-C sent to this process alone
                     os.kill(child.pid, signal.SIGINT)
-                for future in list(active):
-                    _collect(future, active.pop(future), pool, display)
+                for future, run in list(active.items()):
+                    if run.status == "running":  # not already tallied when the interruption came
+                        _collect(future, run, pool, display)
                 for run in queue + [twin for waiting in twins.values() for twin in waiting]:
                     display.finish(run, "interrupted", "not started")
             finally:
                 pool.shutdown()
                 signal.signal(signal.SIGINT, previous)
+        finally:
+            signal.signal(signal.SIGTERM, previous_term)
         pool.shutdown()
-        return display.summary(resume_hint)
+        return display.summary(resume_hint, force)
+
+
+def _sigterm_as_ctrl_c(signum: int, frame: Any) -> None:
+    """SIGTERM stops a launch as Ctrl-C does: runs stop at their last checkpoint, the tally and the
+    command that resumes are printed."""
+    raise KeyboardInterrupt
 
 
 def _take_twin(run: _Run, display: "_Display") -> bool:
@@ -198,14 +229,29 @@ def _unique_runs(configs: list[RunConfig]) -> list[_Run]:
 def _collect(future: Future, run: _Run, pool: Backend, display: "_Display") -> None:
     try:
         outcome = future.result()
-    except Exception as exc:  # the worker process died (segfault, OOM kill): its files are intact
-        outcome = {"status": "failed", "message": f"worker process died ({type(exc).__name__}: {exc}); "
-                                                  "rerun to resume from the last checkpoint"}
-    pool.release(future)
+    except BrokenProcessPool as exc:  # the worker process died (segfault, OOM kill): its files are intact
+        what = ("the forkserver that started its worker was killed, which ended the run" if forkserver_gone()
+                else f"worker process died ({exc})")
+        outcome = {"status": "failed", "message": f"{what}; rerun to resume from the last checkpoint"}
+    except Exception as exc:  # raised in the worker outside its run's own error handling
+        outcome = {"status": "failed", "message": failure_message(exc)}
+    try:
+        pool.release(future)
+    except (OSError, EOFError):  # a pool whose forkserver was killed: its worker is gone already
+        pass
     status = outcome["status"]
     if status == "trained":
         run.done_steps = run.config.steps
     display.finish(run, status, outcome["message"])
+
+
+def failure_message(exc: BaseException) -> str:
+    """A failure the worker did not record: the user's (a full disk, a permission) with its hint,
+    or the project's, a bug, with its type."""
+    users = user_os_error(exc)
+    if users is not None:
+        return f"{users}; rerun to resume from the last checkpoint"
+    return f"{type(exc).__name__}: {exc} (a bug in repro; please report it with this line)"
 
 
 def _progress_bars(out: TextIO) -> "Progress":
@@ -291,8 +337,9 @@ class _Display:
             self.bars.update(bar, completed=done, text=f"{done}/{len(mine)} runs done, ETA {eta}")
         self.bars.refresh()
 
-    def summary(self, resume_hint: str) -> int:
-        """The tally; exit code 1 if any run failed, 130 if any was interrupted (with how to resume)."""
+    def summary(self, resume_hint: str, force: bool = False) -> int:
+        """The tally; exit code 1 if any run failed (or, with --force, was busy elsewhere: not retrained
+        as asked), 130 if any was interrupted (with how to resume)."""
         self._stop()
         parts = ", ".join(f"{n} {status}" for status, n in sorted(self.counts.items()))
         print(f"{count_text(len(self.runs), 'run')}: {parts} ({duration_text(time.monotonic() - self.t0)})",
@@ -300,7 +347,7 @@ class _Display:
         if self.counts.get("interrupted"):
             print(f"Interrupted. Resume with: {resume_hint}", file=self.out, flush=True)
             return 130
-        return 1 if self.counts.get("failed") else 0
+        return 1 if self.counts.get("failed") or (force and self.counts.get("busy")) else 0
 
 
 def live_progress(folder: Path, total: int) -> tuple[int, float, str] | None:

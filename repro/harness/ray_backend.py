@@ -335,6 +335,8 @@ class RayBackend:
         except ray.exceptions.RayError as exc:
             return self._lost(run, exc)
         _write_files(run, result["files"])
+        if result["outcome"]["status"] == "trained":  # finished: the checkpoints pulled meanwhile go, as locally
+            shutil.rmtree(run / CKPT_DIR, ignore_errors=True)
         return {k: v for k, v in result["outcome"].items() if k not in ("name", "figure", "folder")}
 
     def _pull(self, run: Path) -> None:

@@ -27,15 +27,17 @@ from pathlib import Path
 from typing import Any
 
 from repro import paths
-from repro.errors import ReproError, TrainingDiverged
+from repro.errors import ReproError, TrainingDiverged, user_os_error
 from repro.files import (
     CKPT_DIR,
     CONFIG_FILE,
     CURVE_FILE,
+    DIGESTS,
     META_FILE,
     POLICY_FILE,
     PROGRESS_FILE,
     atomic_write_json,
+    file_digests,
     read_json,
 )
 from repro.harness.cache import (
@@ -78,9 +80,21 @@ def worker_context() -> multiprocessing.context.BaseContext:
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(WORKER_PRELOAD)
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server inherits it: Ctrl-C is the launcher's
+    # and its stdout and stderr: PyBullet's import prints its build banner, no line of the launch's
+    # output; a worker's own output goes to its run's log, its errors come back through the pool
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    os.dup2(devnull, 2)
+    os.close(devnull)
     try:
         forkserver.ensure_running()
     finally:
+        for fd, original in zip((1, 2), saved):
+            os.dup2(original, fd)
+            os.close(original)
         signal.signal(signal.SIGINT, previous)
     # Wait here for the imports, where a Ctrl-C leaves nothing behind, not in a pool's first start,
     # which it would cut after the server has taken the work: that worker then finds the pool gone.
@@ -88,6 +102,21 @@ def worker_context() -> multiprocessing.context.BaseContext:
     ready.start()
     ready.join()
     return context
+
+
+def forkserver_gone() -> bool:
+    """Whether this launch's forkserver has died (killed), which breaks the pools of its workers
+    whether or not the workers themselves died. Probed without reaping it (WNOWAIT), so that
+    multiprocessing still sees it gone and starts a new one for the next worker."""
+    from multiprocessing import forkserver
+
+    pid = getattr(forkserver._forkserver, "_forkserver_pid", None)
+    if pid is None:
+        return False
+    try:
+        return os.waitid(os.P_PID, pid, os.WEXITED | os.WNOHANG | os.WNOWAIT) is not None
+    except ChildProcessError:  # reaped already: gone
+        return True
 
 
 @contextlib.contextmanager
@@ -183,6 +212,12 @@ def train_one(config_dict: dict[str, Any], folder: str, meta_base: dict[str, Any
             return _attempt(config, run, meta_base, outcome, resumes_at, rolled_back)
     except RunBusy as exc:
         return {**outcome, "status": "busy", "message": str(exc)}
+    except (ReproError, OSError) as exc:  # before the attempt could record itself: a full disk, a file
+        # where the figure's folder belongs, a lock that is a folder
+        message = str(exc) if isinstance(exc, ReproError) else user_os_error(exc)
+        if message is None:
+            raise
+        return {**outcome, "status": "failed", "message": f"{message}; the run's files are as they were"}
     finally:
         worker_idle.set()
 
@@ -252,15 +287,28 @@ def _attempt(config: RunConfig, run: Path, meta_base: dict, outcome: dict, resum
     except Exception as exc:  # a failed run is reported and recorded, and must not stop the others
         _worker["in_run"] = False
         first_line = next(iter(str(exc).strip().splitlines()), "")  # torch errors go on with whole tensors
+        users = user_os_error(exc)  # a full disk, a permission: the machine's, not the code's
         message = (first_line if isinstance(exc, ReproError)
+                   else f"{users}; the run resumes from its last checkpoint" if users
                    else f"{type(exc).__name__}: {first_line} (a bug; see {run / META_FILE})")
-        atomic_write_json(run / META_FILE, {**meta, "status": "failed", "end": now(), "error": message,
-                                            "traceback": traceback.format_exc()})
+        failed = {**meta, "status": "failed", "end": now(), "error": message, "traceback": traceback.format_exc()}
+        try:
+            atomic_write_json(run / META_FILE, failed)
+        except OSError:  # the disk that failed the run may not take its record either: the message says it
+            pass
         return {**outcome, "status": "failed", "message": f"{said}{message}"}
     _worker["in_run"] = False
-    atomic_write_json(run / META_FILE, {**meta, "status": "complete", "end": now()})
+    finish(run, {**meta, "status": "complete", "end": now()})
     return {**outcome, "status": "trained", "message": f"{said}{note}; {config.steps:,} steps",
             "seconds": time.monotonic() - started}
+
+
+def finish(run: Path, meta: dict[str, Any]) -> None:
+    """Mark a trained run complete, with the sha256 of its curve and policy (so that a swapped or
+    edited file is never taken for the run's own), then drop its checkpoint: a finished run never
+    resumes, and its checkpoint (weights and optimizer moments) is three times its policy's size."""
+    atomic_write_json(run / META_FILE, {**meta, DIGESTS: file_digests(run)})
+    shutil.rmtree(run / CKPT_DIR, ignore_errors=True)
 
 
 def _previous_attempts(run: Path) -> list[dict[str, Any]]:
