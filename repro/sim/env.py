@@ -27,7 +27,7 @@ import pybullet as p
 from repro import MAX_EPISODE_STEPS
 from repro.errors import ReproError
 from repro.tomlfile import closest
-from repro.sim.action import ACTION_ORIGINS, OBSERVATIONS, ActionPath, feedback_gain, get_method
+from repro.sim.action import ACTION_ORIGINS, K_B_RANGE, OBSERVATIONS, ActionPath, feedback_gain, get_method
 from repro.sim.feedforward import Gait, angle_to_action, load_gait
 from repro.sim.physics import Simulation
 from repro.sim.rewards import RewardInputs, load_mix
@@ -38,6 +38,54 @@ FALL_DEG = 10.0
 MAX_JOINT_SPEED_RAD_S = 100.0
 MAX_BASE_SPEED_M_S = 20.0
 HEADING_FOLLOW = 0.01  # per control step: the yaw_heading term's heading follows yaw with a 1 s time constant
+
+
+MAX_SCALE = 1e3  # period_scale and amplitude_scale: Fig. 12's ranges stay within x0.3-3
+MAX_STEPS_LIMIT = 10**6  # max_steps: the env tabulates its reference for every step of an episode
+
+
+def _number(key: str, value: Any, low: float, high: float, low_open: bool = False) -> float:
+    """A real number (not a bool, not a string) in [low, high] (or (low, high]), else the project's error."""
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+    number = float(value) if ok else float("nan")
+    if not (np.isfinite(number) and (number > low if low_open else number >= low) and number <= high):
+        raise ReproError(f"{key} = {value!r}; allowed: a number in {'(' if low_open else '['}{low:g}, {high:g}]")
+    return number
+
+
+def _name(key: str, value: Any, optional: bool = False) -> None:
+    if not (isinstance(value, str) or (optional and value is None)):
+        raise ReproError(f"{key} = {value!r}; allowed: a name (a string){' or None' if optional else ''}")
+
+
+def check_keywords(keywords: dict[str, Any]) -> None:
+    """InstructionEnv's keywords, as gymnasium.make hands them in: each of its type and range, so that
+    a wrong one is a ReproError naming it, never numpy's or PyBullet's error from deep inside."""
+    for key in ("gait", "method", "action_origin", "observation"):
+        _name(key, keywords[key])
+    for key in ("reward", "robot", "render_mode"):
+        _name(key, keywords[key], optional=True)
+    _number("period_scale", keywords["period_scale"], 0.0, MAX_SCALE, low_open=True)
+    _number("amplitude_scale", keywords["amplitude_scale"], 0.0, MAX_SCALE)
+    if not isinstance(keywords["fixed_base"], (bool, np.bool_)):
+        raise ReproError(f"fixed_base = {keywords['fixed_base']!r}; allowed: True or False")
+    steps = keywords["max_steps"]
+    if steps is not None and (isinstance(steps, bool) or not isinstance(steps, (int, np.integer))
+                              or not 1 <= steps <= MAX_STEPS_LIMIT):
+        raise ReproError(f"max_steps = {steps!r}; allowed: None or a whole number in [1, {MAX_STEPS_LIMIT}]")
+    k_b = keywords["k_b"]
+    values = list(k_b) if isinstance(k_b, (list, tuple, np.ndarray)) else [k_b]
+    low, high = K_B_RANGE
+    if not values or (isinstance(k_b, np.ndarray) and k_b.ndim != 1):
+        raise ReproError(f"k_b = {k_b!r}; allowed: a number in [{low:g}, {high:g}] or a list of one per joint")
+    for value in values:
+        _number("k_b", value, low, high)
+    table = keywords["k_b_joints"]
+    if table is not None and not isinstance(table, dict):
+        raise ReproError(f"k_b_joints = {table!r}; allowed: None or a dict of joint kind or joint name -> ratio")
+    for key, value in (table or {}).items():
+        _name("a key of k_b_joints", key)
+        _number(f"k_b_joints[{key!r}]", value, low, high)
 
 
 def joint_kind(name: str) -> str:
@@ -116,6 +164,7 @@ class InstructionEnv(gym.Env):
         k_b_joints: dict[str, float] | None = None,
     ) -> None:
         """max_steps None: no step limit of its own (a TimeLimit wrapper truncates, as for the registered ids)."""
+        check_keywords(locals())
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ReproError(f"render_mode {render_mode!r}; allowed: {', '.join(self.metadata['render_modes'])} (or None)")
         self.render_mode = render_mode
@@ -134,6 +183,9 @@ class InstructionEnv(gym.Env):
         if observation not in OBSERVATIONS:
             raise ReproError(f"observation {observation!r}{closest(observation, OBSERVATIONS)}; allowed: {', '.join(OBSERVATIONS)}")
         self.observation = observation
+        if isinstance(k_b, (list, tuple, np.ndarray)) and len(k_b) not in (1, n):
+            raise ReproError(f"k_b has {len(k_b)} values; allowed: one number, or one per joint of robot "
+                             f"'{self.robot.name}' ({n}: {', '.join(self.robot.joint_names)})")
         k_b_joint = feedback_gain(self.method, joint_ratios(self.robot, k_b, k_b_joints), n)
         if self.method.uses_feedforward:
             k_b_joint = k_b_joint * self.gait.feedback_weights
@@ -307,9 +359,22 @@ def make_a1(gait: str | None = None, max_steps: int | None = None, **kwargs: Any
     """Entry point of repro/A1-v0 (registered in repro/__init__.py; default gait a1_stepping):
     InstructionEnv's keywords. Its episodes end by the TimeLimit of the registered max_episode_steps
     alone, so `gymnasium.make(..., max_episode_steps=N)` sets their length; max_steps adds the env's own."""
+    _known(kwargs)
     return InstructionEnv(gait=gait or "a1_stepping", robot="a1", max_steps=max_steps, **kwargs)
 
 
 def make_biped(gait: str | None = None, max_steps: int | None = None, **kwargs: Any) -> InstructionEnv:
     """Entry point of repro/Biped-v0 (default gait biped_stepping), as make_a1."""
+    _known(kwargs)
     return InstructionEnv(gait=gait or "biped_stepping", robot="biped", max_steps=max_steps, **kwargs)
+
+
+def _known(kwargs: dict[str, Any]) -> None:
+    """Only InstructionEnv's own keywords (a typo is named with the closest one, not a TypeError)."""
+    import inspect
+
+    allowed = [name for name in inspect.signature(InstructionEnv).parameters if name not in ("robot", "max_steps")]
+    for key in kwargs:
+        if key not in allowed:
+            raise ReproError(f"unknown keyword {key!r}{closest(str(key), allowed)}; allowed: gait, max_steps, "
+                             f"{', '.join(a for a in allowed if a != 'gait')}")
