@@ -7,6 +7,9 @@ space [-1, 1] as SB3's `predict(obs, deterministic=True)` clips it. It takes a (
 (batch, n_obs) float tensor. The file also carries repro.json (torch.jit.load(..., _extra_files=...)):
 the observation and action sizes and, for a run folder's policy, the run's settings (gait, method,
 k_b, ...) that the observation and action belong to.
+
+A policy.zip is a pickle: loading it runs any code it carries, so export only your own runs' or
+trusted ones; a run's policy.zip whose sha256 differs from the one its run recorded is refused.
 """
 
 import json
@@ -15,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from repro.errors import ReproError
+from repro.files import atomic_output, check_digest
 
 EXTRA_FILE = "repro.json"
 
@@ -81,13 +85,37 @@ def export(source: Path, out: Path | None = None) -> Path:
     from stable_baselines3 import PPO
 
     policy = policy_path(source)
+    out = _target(out if out is not None else policy.with_suffix(".pt"))
+    check_digest(policy)
     try:
         model = PPO.load(policy, device="cpu")
     except (AssertionError, KeyError, ValueError, RuntimeError, zipfile.BadZipFile, EOFError) as exc:  # SB3 asserts on a zip without data
         raise ReproError(f"{policy}: not a stable-baselines3 PPO policy ({type(exc).__name__}: {exc})") from None
-    out = out if out is not None else policy.with_suffix(".pt")
     out.parent.mkdir(parents=True, exist_ok=True)
     about = {"source": str(policy), "observation_size": int(model.observation_space.shape[0]),
              "action_size": int(model.action_space.shape[0]), "run": _run_settings(policy)}
-    torch.jit.save(actor(model), str(out), _extra_files={EXTRA_FILE: json.dumps(about, indent=1)})
+    with atomic_output(out) as temp:
+        torch.jit.save(actor(model), str(temp), _extra_files={EXTRA_FILE: json.dumps(about, indent=1)})
     return out
+
+
+def _target(out: Path) -> Path:
+    """Where the export goes: a .pt file that is not there yet or is an earlier export, which alone
+    may be replaced; a folder or any other file is refused, never overwritten."""
+    if out.suffix != ".pt":
+        raise ReproError(f"--out {out}: allowed: a file name ending in .pt (a TorchScript file)")
+    if out.is_dir():
+        raise ReproError(f"--out {out}: is a folder; allowed: a file name ending in .pt")
+    if out.exists() and not _is_export(out):
+        raise ReproError(f"--out {out}: exists and is not an export of repro (no {EXTRA_FILE} in it); "
+                         "refusing to overwrite it: give another file name, or remove it first")
+    return out
+
+
+def _is_export(path: Path) -> bool:
+    """A TorchScript zip written by export: it carries EXTRA_FILE."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return any(name.endswith(f"/extra/{EXTRA_FILE}") for name in archive.namelist())
+    except (OSError, zipfile.BadZipFile):
+        return False

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from repro.errors import ReproError
+from repro.files import check_digest
 from repro.sim.env import InstructionEnv
 
 DEFAULT_RUN = {"method": "INL", "k_b": 0.5, "reward": None, "action_origin": "range_middle",  # no config.json beside it
@@ -40,9 +41,11 @@ def run_settings(gait: str, policy: Path | None) -> dict[str, Any]:
 
 
 def load_policy(policy: Path, env: InstructionEnv, method: str) -> Any:
-    """The PPO model in policy.zip; ReproError if it does not observe what `env` gives."""
+    """The PPO model in policy.zip; ReproError if it does not observe what `env` gives, or if its
+    run recorded another sha256 for it. A policy.zip is a pickle: loading runs any code it carries."""
     from stable_baselines3 import PPO  # local: feedforward-only replays need no torch
 
+    check_digest(policy)
     model = PPO.load(policy, device="cpu")
     if model.observation_space.shape != env.observation_space.shape:
         raise ReproError(f"policy {policy}: observes {model.observation_space.shape} values but method "

@@ -336,7 +336,6 @@ class _CurveAndCheckpoints(BaseCallback):
     def finish_iteration(self) -> None:
         """Write the row of the iteration just trained; checkpoint if the next would exceed the gap."""
         self.pending = False
-        check_finite(self.model)
         now = time.monotonic()
         steps = int(self.model.num_timesteps)
         returns = [ret for ret, _, _ in self.model.episodes]
@@ -353,6 +352,11 @@ class _CurveAndCheckpoints(BaseCallback):
         })
         self.model.episodes.clear()
         self.last_row_steps, self.last_row_time = steps, now
+        try:
+            check_finite(self.model)
+        except TrainingDiverged:  # the rollout's row is measured before the update: keep it, then stop
+            atomic_write_text(self.run_dir / CURVE_FILE, csv_text(self.rows, CURVE_COLUMNS))
+            raise
         buffer = int(self.config.ppo["buffer_size"])
         last = steps >= int(self.config.steps)
         if last or steps + buffer - self.last_ckpt_steps > int(self.config.checkpoint_every):
@@ -366,8 +370,13 @@ class _CurveAndCheckpoints(BaseCallback):
         })
 
 
+LOG_STD_LIMIT = 2.0  # std e^2 = 7.4 on actions clipped to [-1, 1]: exploration is noise, the policy is lost;
+# every committed policy stays below 0.11, an lr of 0.1 reaches 6 (docs/robustness.md)
+
+
 def check_finite(model: PPO) -> None:
-    """After each update: the losses SB3 logged and every network parameter must be finite."""
+    """After each update: the losses SB3 logged and every network parameter must be finite, and the
+    exploration must not have blown up (any action dimension's log_std above LOG_STD_LIMIT)."""
     logged = model.logger.name_to_value
     for name in ("train/loss", "train/value_loss", "train/policy_gradient_loss", "train/std"):
         value = logged.get(name)
@@ -376,6 +385,10 @@ def check_finite(model: PPO) -> None:
     for name, tensor in model.policy.state_dict().items():
         if not torch.isfinite(tensor).all():
             raise TrainingDiverged(f"non-finite values in network parameter '{name}'", model.num_timesteps)
+    log_std = float(model.policy.log_std.max())
+    if log_std > LOG_STD_LIMIT:
+        raise TrainingDiverged(f"exploration blew up: log_std = {log_std:.2f} > {LOG_STD_LIMIT:g} (std {math.exp(log_std):.3g} "
+                               "on actions in [-1, 1]) after the update", model.num_timesteps)
 
 
 def save_checkpoint(run_dir: Path, model: PPO, rows: list[dict[str, Any]]) -> None:
