@@ -21,6 +21,7 @@ from repro.files import (
     POLICY_FILE,
     atomic_write_json,
     atomic_write_text,
+    check_digest,
     csv_text,
     read_json,
 )
@@ -166,6 +167,7 @@ def evaluate_run(config: RunConfig) -> Path | None:
     wanted = range_config(config)
     from stable_baselines3 import PPO
 
+    check_digest(source / POLICY_FILE)  # run_state checked it too; the file may have changed since
     policy = PPO.load(source / POLICY_FILE, device="cpu")
     steps = wanted["settings"]["episode_steps"]
     ranges, episodes = [], []

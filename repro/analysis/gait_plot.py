@@ -14,6 +14,7 @@ import numpy as np
 
 from repro import paths
 from repro.errors import ReproError
+from repro.files import atomic_output
 from repro.sim.feedforward import Gait, gait_names, load_gait
 from repro.sim.robots import CONTROL_DT_S
 
@@ -141,6 +142,9 @@ def show_gait(name: str, out: Path | None = None) -> Path:
         fontsize=9,
     )
     fig.tight_layout()
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
+    try:
+        with atomic_output(out) as temp:
+            fig.savefig(temp, dpi=90)
+    finally:
+        plt.close(fig)
     return out

@@ -22,7 +22,7 @@ import numpy as np
 
 from repro import paths
 from repro.analysis import adaptation, stats
-from repro.files import CONFIG_FILE, CURVE_FILE, POLICY_FILE, read_curve, read_json
+from repro.files import CONFIG_FILE, CURVE_FILE, POLICY_FILE, atomic_output, read_curve, read_json
 from repro.harness.cache import policy_unavailable, run_commit, run_dir, run_state
 from repro.harness.spec import CURVE_BY, PLOT_PANELS, RunConfig, Spec, expand
 from repro.sim.robots import CONTROL_DT_S
@@ -404,10 +404,14 @@ def _save(fig: Any, figure: str, smoke: bool, missing: tuple[str, ...]) -> list[
     plt = _pyplot()
     written = _figure_files(figure, smoke)
     written[0].parent.mkdir(parents=True, exist_ok=True)
-    for path in written:
-        # no CreationDate in the PDF: replotting the same cache gives the same bytes (no git noise)
-        fig.savefig(path, dpi=DPI, metadata={"CreationDate": None} if path.suffix == ".pdf" else None)
-    plt.close(fig)
+    try:
+        for path in written:  # each whole or not at all: a full disk leaves the old figure as it was
+            with atomic_output(path) as temp:
+                # no CreationDate in the PDF: replotting the same cache gives the same bytes (no git noise)
+                fig.savefig(temp, dpi=DPI, format=path.suffix[1:],
+                            metadata={"CreationDate": None} if path.suffix == ".pdf" else None)
+    finally:
+        plt.close(fig)
     if missing:
         print(f"{figure}: {len(missing)} run(s) not plotted:")
         for item in missing:

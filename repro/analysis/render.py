@@ -21,6 +21,7 @@ from PIL import Image, ImageDraw
 from repro import paths
 from repro.analysis.gait_plot import settle_s
 from repro.errors import ReproError
+from repro.files import atomic_output
 from repro.rl.policy import load_policy, run_settings
 from repro.sim.camera import FRAME_H, FRAME_W, Camera
 from repro.sim.env import InstructionEnv
@@ -55,7 +56,8 @@ def _filmstrip(frames: list[np.ndarray], captions: list[str], out: Path) -> Path
     for i, (frame, caption) in enumerate(zip(frames, captions)):
         strip.paste(Image.fromarray(frame), (i * FRAME_W, LABEL_PX))
         draw.text((i * FRAME_W + 4, 3), caption, fill="black")
-    strip.save(out)
+    with atomic_output(out) as temp:  # whole or not at all: a full disk leaves the old file
+        strip.save(temp)
     return out
 
 
@@ -63,13 +65,15 @@ def _animation(frames: list[np.ndarray], kind: str, out: Path, ffmpeg: str | Non
     fps = 1.0 / (ANIMATION_EVERY * CONTROL_DT_S)
     if kind == "gif":
         images = [Image.fromarray(f) for f in frames]
-        images[0].save(out, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+        with atomic_output(out) as temp:
+            images[0].save(temp, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
         return out
     command = [ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
-               "-s", f"{FRAME_W}x{FRAME_H}", "-r", f"{fps:g}", "-i", "-", "-pix_fmt", "yuv420p", str(out)]
-    done = subprocess.run(command, input=np.stack(frames).tobytes(), capture_output=True)
-    if done.returncode != 0:
-        raise ReproError(f"ffmpeg failed writing {out}: {done.stderr.decode(errors='replace').strip()}")
+               "-s", f"{FRAME_W}x{FRAME_H}", "-r", f"{fps:g}", "-i", "-", "-pix_fmt", "yuv420p"]
+    with atomic_output(out) as temp:
+        done = subprocess.run([*command, str(temp)], input=np.stack(frames).tobytes(), capture_output=True)
+        if done.returncode != 0:
+            raise ReproError(f"ffmpeg failed writing {out}: {done.stderr.decode(errors='replace').strip()}")
     return out
 
 
