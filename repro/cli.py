@@ -14,10 +14,11 @@ from collections.abc import Iterable
 from pathlib import Path
 from types import ModuleType
 
-from repro.errors import ReproError
+from repro.errors import ReproError, user_os_error
 from repro.harness.cache import (
     RunState,
     lock_holder,
+    record_digests,
     remove_run,
     run_dir,
     run_folders,
@@ -124,6 +125,8 @@ def _stale(folder: Path, state: RunState) -> str | None:
 def _labels(folder: Path, state: RunState) -> str:
     """[smoke] for CI-sized runs, [stale] for runs of other code, libraries or settings."""
     labels = ["smoke"] if state.smoke else []
+    if state.state == "done" and not state.verified:
+        labels.append("unverified: no digests recorded")
     reason = _stale(folder, state)
     if reason:
         labels.append(f"stale: {reason}")
@@ -141,6 +144,14 @@ def _cmd_rekey(args: argparse.Namespace) -> int:
 def _cmd_status(args: argparse.Namespace) -> int:
     """Every run folder under results/, whether or not a spec still asks for it."""
     folders = run_folders()
+    if args.record_digests:
+        recorded = 0
+        for folder in folders:
+            try:
+                recorded += record_digests(folder)
+            except ReproError as exc:
+                print(f"kept {folder.parent.name}/{folder.name} as it is: {exc}")
+        print(f"recorded the digests of {count_text(recorded, 'done run')} that had none")
     if not folders:
         print("no runs under results/ yet")
     names = [f"{folder.parent.name}/{folder.name}" for folder in folders]
@@ -357,6 +368,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 # --- parser --------------------------------------------------------------------------------------
 
+UNTRUSTED = " A policy.zip is a pickle: loading one runs any code it carries, so load only your own runs' or trusted ones."
+
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="repro", description="Reproduce 'instruction learning' (Ye et al.): train, cache, plot.")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
@@ -391,7 +404,11 @@ def _parser() -> argparse.ArgumentParser:
     _add_profile(p)
     p.set_defaults(handler=_cmd_run)
 
-    p = commands.add_parser("status", help="every run folder under results/: state, smoke, stale, corrupt files")
+    p = commands.add_parser("status", help="every run folder under results/: state, smoke, stale, corrupt files, "
+                            "short curves, files whose sha256 differs from the one their run recorded")
+    p.add_argument("--record-digests", action="store_true",
+                   help="first record in each done run's meta.json that has none the sha256 of its curve.csv and "
+                        "policy.zip as they are now (once, for runs finished before runs recorded them)")
     p.set_defaults(handler=_cmd_status)
 
     p = commands.add_parser("rekey", help="move runs keyed before behaviour versions (at the code they match) "
@@ -440,7 +457,7 @@ def _parser() -> argparse.ArgumentParser:
     p = commands.add_parser("evaluate", help="replay a gait (feedforward only, or a policy): episode length, "
                             "return and each reward term")
     p.add_argument("gait", metavar="GAIT")
-    p.add_argument("--policy", type=Path, metavar="PATH", help="a policy.zip (default: feedforward only)")
+    p.add_argument("--policy", type=Path, metavar="PATH", help="a policy.zip (default: feedforward only)." + UNTRUSTED)
     p.add_argument("--episodes", type=_positive, default=1, metavar="N", help="episodes, reset seeds 0..N-1 "
                    "(default: %(default)s)")
     p.add_argument("--noise", action="store_true", help="actions drawn as training explores, not the mean")
@@ -452,7 +469,10 @@ def _parser() -> argparse.ArgumentParser:
     p.set_defaults(handler=_cmd_evaluate)
 
     p = commands.add_parser("replay", help="replay every finished policy of a figure and each gait's feedforward "
-                            "alone: episode length, return, distance (results/replays/)")
+                            "alone: episode length, return, distance (results/replays/)",
+                            description="Replay every finished policy of a figure and each gait's feedforward alone." +
+                            UNTRUSTED + " A run's policy.zip whose sha256 differs from the one its run recorded is "
+                            "never loaded.")
     p.add_argument("figures", nargs="+", metavar="FIG", help="curves figures or spec files ('all': every curves figure)")
     p.add_argument("--smoke", action="store_true", help="the spec's shortened runs (labelled as such)")
     p.add_argument("--episodes", type=_positive, default=1, metavar="N",
@@ -471,7 +491,7 @@ def _parser() -> argparse.ArgumentParser:
 
     p = commands.add_parser("render", help="render a gait, driven by its feedforward or a trained policy")
     p.add_argument("gait", metavar="GAIT")
-    p.add_argument("--policy", type=Path, metavar="PATH", help="a policy.zip (default: feedforward only)")
+    p.add_argument("--policy", type=Path, metavar="PATH", help="a policy.zip (default: feedforward only)." + UNTRUSTED)
     p.add_argument("--out", type=Path, metavar="FILE", help="the filmstrip PNG (default: "
                    "paper_figures/render_GAIT.png); the animation goes beside it")
     p.add_argument("--seconds", type=float, metavar="S", help="the filmstrip's span after the settle (default: one "
@@ -482,9 +502,12 @@ def _parser() -> argparse.ArgumentParser:
     p.set_defaults(handler=_cmd_render)
 
     p = commands.add_parser("export", help="a trained policy as a TorchScript actor (observation -> action) "
-                            "that loads with torch alone")
-    p.add_argument("source", type=Path, metavar="RUN_FOLDER_OR_POLICY_ZIP")
-    p.add_argument("--out", type=Path, metavar="FILE", help="output file (default: policy.pt beside the policy.zip)")
+                            "that loads with torch alone",
+                            description="Write a trained policy as a TorchScript actor that loads with torch alone." +
+                            UNTRUSTED)
+    p.add_argument("source", type=Path, metavar="RUN_FOLDER_OR_POLICY_ZIP", help="a run folder or a policy.zip." + UNTRUSTED)
+    p.add_argument("--out", type=Path, metavar="FILE", help="output file, a .pt (default: policy.pt beside the "
+                   "policy.zip); an existing file is replaced only if it is an export")
     p.set_defaults(handler=_cmd_export)
     return parser
 
@@ -506,6 +529,12 @@ def main(argv: list[str] | None = None) -> int:
     except ReproError as exc:
         print(f"repro: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except OSError as exc:  # the machine's failure (a full disk, a permission), not the code's: exit 2 with a hint
+        message = user_os_error(exc)
+        if message is None:
+            raise
+        print(f"repro: error: {message}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("repro: interrupted", file=sys.stderr)
         return 130
