@@ -102,10 +102,10 @@ def export(source: Path, out: Path | None = None) -> Path:
 def _target(out: Path) -> Path:
     """Where the export goes: a .pt file that is not there yet or is an earlier export, which alone
     may be replaced; a folder or any other file is refused, never overwritten."""
-    if out.suffix != ".pt":
-        raise ReproError(f"--out {out}: allowed: a file name ending in .pt (a TorchScript file)")
     if out.is_dir():
         raise ReproError(f"--out {out}: is a folder; allowed: a file name ending in .pt")
+    if out.suffix != ".pt":
+        raise ReproError(f"--out {out}: allowed: a file name ending in .pt (a TorchScript file)")
     if out.exists() and not _is_export(out):
         raise ReproError(f"--out {out}: exists and is not an export of repro (no {EXTRA_FILE} in it); "
                          "refusing to overwrite it: give another file name, or remove it first")
