@@ -86,7 +86,7 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 
 
 SLOW_FIXTURES = {"repro", "hold_lock", "killed_at_first_checkpoint"}  # start the CLI or a training in a subprocess
-SLOW_MODULES = {"test_e2e", "test_ray", "test_train", "test_probe", "test_bench", "test_ecosystem", "test_workspace",
+SLOW_MODULES = {"test_e2e", "test_ray", "test_dying", "test_train", "test_probe", "test_bench", "test_ecosystem", "test_workspace",
                 "test_golden"}  # the goldens train too; CI runs them with the rest
 
 

@@ -156,8 +156,10 @@ def launch(
                         future = pool.submit(RunRequest(run.config.to_dict(), str(run.folder), base, force))
                     except (OSError, EOFError, BrokenProcessPool) as exc:  # e.g. the forkserver was killed
                         queue.pop(0)
-                        display.finish(run, "failed", f"could not start a worker process ({type(exc).__name__}: "
-                                                      f"{exc}); rerun to resume from the last checkpoint")
+                        why = ("the forkserver that workers fork from was killed" if forkserver_gone() or
+                               isinstance(exc, EOFError) else f"{type(exc).__name__}: {exc}")
+                        display.finish(run, "failed", f"its worker process could not start ({why}); "
+                                                      "rerun to resume from the last checkpoint")
                         continue
                     queue.pop(0)
                     run.status = "running"
