@@ -170,3 +170,39 @@ def test_the_stepping_feedforward_alone_falls_on_narrow_soles_only(gait: str, fa
         assert terminated and 50 < step <= falls_by_step, f"fell at step {step}"
         roll, pitch = np.abs(info["rpy_deg"][:2])
         assert roll > 10.0 and pitch < 5.0, f"roll {roll:.1f}, pitch {pitch:.1f} deg"
+
+
+@pytest.mark.parametrize(("keywords", "message"), [
+    ({"k_b": [0.5] * 3}, "k_b has 3 values; allowed: one number, or one per joint of robot 'biped' (12: L_hip_yaw"),
+    ({"k_b": {"hip_roll": 0.5}}, "k_b = {'hip_roll': 0.5}; allowed: a number in [0, 2]"),
+    ({"reward": {"walk": 1.0}}, "reward = {'walk': 1.0}; allowed: a name (a string) or None"),
+    ({"gait": 5}, "gait = 5; allowed: a name (a string)"),
+    ({"k_b": "0.5"}, "k_b = '0.5'; allowed: a number in [0, 2]"),
+    ({"k_b": True}, "k_b = True; allowed: a number in [0, 2]"),
+    ({"k_b": None}, "k_b = None; allowed: a number in [0, 2]"),
+    ({"k_b": [0.5, float("nan")]}, "k_b = nan; allowed: a number in [0, 2]"),
+    ({"k_b": 2.5}, "k_b = 2.5; allowed: a number in [0, 2]"),
+    ({"k_b_joints": {"hip_roll": "x"}}, "k_b_joints['hip_roll'] = 'x'; allowed: a number in [0, 2]"),
+    ({"k_b_joints": [0.5]}, "k_b_joints = [0.5]; allowed: None or a dict"),
+    ({"max_steps": 10**12}, "max_steps = 1000000000000; allowed: None or a whole number in [1, 1000000]"),
+    ({"max_steps": 0}, "max_steps = 0; allowed"),
+    ({"period_scale": float("inf")}, "period_scale = inf; allowed: a number in (0, 1000]"),
+    ({"fixed_base": "yes"}, "fixed_base = 'yes'; allowed: True or False"),
+    ({"kb": 0.5}, "unknown keyword 'kb' (did you mean 'k_b'?)"),
+    ({"robot": "a1"}, "unknown keyword 'robot'"),
+])
+def test_gymnasium_make_keywords_are_checked_with_the_projects_errors(keywords: dict, message: str) -> None:
+    from repro.errors import ReproError
+
+    with pytest.raises(ReproError) as raised:
+        gym.make("repro/Biped-v0", **keywords)
+    assert message in str(raised.value)
+
+
+@pytest.mark.parametrize("k_b", [0.5, np.float32(0.5), 1, [0.5] * 12, np.full(12, 0.5), (0.5,)])
+def test_every_way_of_giving_k_b_that_means_a_number_per_joint_works(k_b: object) -> None:
+    env = gym.make("repro/Biped-v0", k_b=k_b)
+    try:
+        assert np.allclose(env.unwrapped.actions.k_b / env.unwrapped.gait.feedback_weights, float(np.ravel(k_b)[0]))
+    finally:
+        env.close()
