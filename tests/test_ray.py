@@ -133,3 +133,56 @@ def test_a_bad_address_is_a_usage_error(args: list[str], message: str, repro) ->
     result = repro("run", "fig7", "--smoke", *args)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert message in result.stderr
+
+
+def test_two_nodes_sharing_no_disk_a_worker_node_killed_mid_run_loses_nothing_and_resumes(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, repro) -> None:
+    """A head (the driver's node, no CPUs for tasks) and a worker node with a temp folder and a results
+    folder of its own (no disk shared with the driver): the run trains on the worker node, the node is
+    killed once a checkpoint reached the driver, and a rerun on a new node resumes from that checkpoint."""
+    from ray.cluster_utils import Cluster
+
+    monkeypatch.setenv("RAY_worker_niceness", "0")  # read by each raylet: trainings at normal priority
+
+    def node_disk(name: str) -> dict:
+        disk = tmp_path / name
+        (disk / "tmp").mkdir(parents=True)
+        return {"env_vars": {"TMPDIR": str(disk / "tmp"), "REPRO_RESULTS": str(disk / "results")}}
+
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 0}, enable_token_auth=False)
+    try:
+        node = cluster.add_node(num_cpus=1, **node_disk("node1"))
+        spec = tmp_path / "nodes.toml"
+        spec.write_text(SPEC.format(steps=6144))
+        (folder,) = (run_dir(c) for c in expand(load_spec(str(spec)), smoke=True))
+        command = [sys.executable, "-m", "repro.cli", "run", str(spec), "--smoke", "--backend", "ray",
+                   "--address", cluster.address, "--jobs", "1"]
+        runner = subprocess.Popen(command, cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)),
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 120
+        while not (folder / "ckpt" / "state.json").exists():
+            assert time.monotonic() < deadline and runner.poll() is None, "no checkpoint reached the driver"
+            time.sleep(0.1)
+        trained_there = list((tmp_path / "node1" / "tmp").glob("repro-ray-*"))
+        cluster.remove_node(node, allow_graceful=False)  # the node dies: raylet, workers and all
+        out, err = runner.communicate(timeout=120)
+        assert runner.returncode == 1 and "Traceback" not in out + err, out + err
+        assert trained_there, "the run trained in the worker node's own temp folder"
+        failed = next(line for line in out.splitlines() if line.startswith("FAILED"))
+        assert "Ray task lost" in failed and "rerun to resume" in failed, failed
+        checkpoint = json.loads((folder / "ckpt" / "state.json").read_text())["timesteps"]
+        assert 1024 <= checkpoint < 6144
+        assert [r["timesteps"] for r in _learned(folder)][-1] >= checkpoint, "the checkpoint's rows are kept"
+
+        cluster.add_node(num_cpus=1, **node_disk("node2"))
+        resumed = repro(*command[3:], timeout=180)
+        assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+        assert f"resuming at {checkpoint:,} steps" in resumed.stdout
+        assert [r["timesteps"] for r in _learned(folder)] == list(range(1024, 6144 + 1, 1024))
+        meta = json.loads((folder / "meta.json").read_text())
+        assert meta["status"] == "complete" and meta["resumed_from_steps"] == checkpoint
+        assert meta["digests"]["policy.zip"] and not (folder / "ckpt").exists()
+        for disk in ("node1", "node2"):
+            assert not (tmp_path / disk / "results").exists(), "no node wrote a results folder of its own"
+    finally:
+        cluster.shutdown()
