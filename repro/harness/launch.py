@@ -196,7 +196,11 @@ def launch(
 
 def _sigterm_as_ctrl_c(signum: int, frame: Any) -> None:
     """SIGTERM stops a launch as Ctrl-C does: runs stop at their last checkpoint, the tally and the
-    command that resumes are printed."""
+    command that resumes are printed. A backend's own Ctrl-C handler (Ray's tells its tasks to stop)
+    runs first; in a background job, whose Ctrl-C is ignored, SIGTERM still stops the launch."""
+    handler = signal.getsignal(signal.SIGINT)
+    if callable(handler) and handler is not signal.default_int_handler:
+        handler(signal.SIGINT, frame)
     raise KeyboardInterrupt
 
 
