@@ -151,8 +151,9 @@ def test_plot_on_a_full_disk_keeps_the_old_figure_and_exits_2(tmp_path: Path, sm
     assert not _temps(small_disk / "figures")
 
 
-def test_plot_whose_write_fails_with_enospc_keeps_the_old_figure(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                                                 repro_main) -> None:
+@pytest.mark.parametrize("failing", [".png", ".pdf"])
+def test_plot_whose_write_fails_with_enospc_keeps_the_old_png_and_pdf(failing: str, tmp_path: Path,
+                                                                      monkeypatch: pytest.MonkeyPatch, repro_main) -> None:
     from matplotlib.figure import Figure
 
     spec = _plotted_spec(tmp_path)
@@ -163,10 +164,13 @@ def test_plot_whose_write_fails_with_enospc_keeps_the_old_figure(tmp_path: Path,
 
     def savefig_until_full(self: Figure, fname: Path, **kwargs: object) -> None:
         real(self, fname, **kwargs)
-        Path(fname).write_bytes(Path(fname).read_bytes()[:100])  # what a full disk leaves, then the error
-        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(fname))
+        if Path(fname).suffix == failing:  # the other one is written whole, yet must not replace its old file alone
+            Path(fname).write_bytes(Path(fname).read_bytes()[:100])  # what a full disk leaves, then the error
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(fname))
 
     monkeypatch.setattr(Figure, "savefig", savefig_until_full)
+    for config in expand(load_spec(str(spec)), smoke=True):
+        write_run(config, [5.0, 9.0])  # another figure: a replaced file would show
     result = repro_main("plot", str(spec), "--smoke")
     assert result.returncode == 2 and NO_SPACE in result.stderr and "Traceback" not in result.stderr
     assert {p.name: p.read_bytes() for p in figures.iterdir()} == old

@@ -11,6 +11,7 @@ minutes and what the robot did (mean yaw rate, forward distance per minute) with
 means with bootstrap CIs (online_stats). Runs that are missing, partial or corrupt are listed, never plotted.
 """
 
+import contextlib
 import csv
 import math
 import textwrap
@@ -404,9 +405,10 @@ def _save(fig: Any, figure: str, smoke: bool, missing: tuple[str, ...]) -> list[
     plt = _pyplot()
     written = _figure_files(figure, smoke)
     written[0].parent.mkdir(parents=True, exist_ok=True)
-    try:
-        for path in written:  # each whole or not at all: a full disk leaves the old figure as it was
-            with atomic_output(path) as temp:
+    try:  # both whole or neither: a full disk leaves the old PNG and PDF as they were, never one of each
+        with contextlib.ExitStack() as outputs:
+            for path in written:
+                temp = outputs.enter_context(atomic_output(path))
                 # no CreationDate in the PDF: replotting the same cache gives the same bytes (no git noise)
                 fig.savefig(temp, dpi=DPI, format=path.suffix[1:],
                             metadata={"CreationDate": None} if path.suffix == ".pdf" else None)
