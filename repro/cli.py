@@ -126,7 +126,7 @@ def _labels(folder: Path, state: RunState) -> str:
     """[smoke] for CI-sized runs, [stale] for runs of other code, libraries or settings."""
     labels = ["smoke"] if state.smoke else []
     if state.state == "done" and not state.verified:
-        labels.append("unverified: no digests recorded")
+        labels.append("unverified")  # finished before runs recorded digests: `repro status --record-digests`
     reason = _stale(folder, state)
     if reason:
         labels.append(f"stale: {reason}")

@@ -292,7 +292,7 @@ def test_export_never_overwrites_a_folder_or_an_unrelated_file(tmp_path: Path, r
 
 def test_a_run_without_digests_is_unverified_until_they_are_recorded_then_an_edit_is_caught(repro_main) -> None:
     folder = write_run(CONFIG, [1.0, 2.0])
-    assert "[unverified: no digests recorded]" in repro_main("status").stdout
+    assert "[unverified]" in repro_main("status").stdout
     recorded = repro_main("status", "--record-digests")
     assert "recorded the digests of 1 done run that had none" in recorded.stdout
     assert "unverified" not in recorded.stdout.split("had none")[1]
