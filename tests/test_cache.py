@@ -185,19 +185,20 @@ def test_rekey_moves_a_run_of_the_legacy_code_and_nothing_else(tmp_path: Path, r
         folder = results / config.figure / f"{config.name}-{key[:12]}"
         folder.mkdir(parents=True)
         (folder / "config.json").write_text(json.dumps({"key": key, **ingredients, "config": config.to_dict()}))
-        (folder / "curve.csv").write_text(CURVE_HEADER + "1024,1.5,0.1,12.0,3,0,1.0,1000.0\n")
+        (folder / "curve.csv").write_text(CURVE_HEADER + "1024,1.5,0.1,12.0,3,0,1.0,1000.0\n2048,1.5,0.1,12.0,3,0,2.0,1000.0\n")
         (folder / "meta.json").write_text('{"status": "complete"}\n')
         kept.append((folder, config))
     result = repro("rekey", results=results)
     assert result.returncode == 0 and "1 run(s) re-keyed" in result.stdout, result.stdout
     (old, config), = legacy
     new = results / config.figure / f"{config.name}-{run_key(config)[:12]}"
-    assert not old.exists() and (new / "curve.csv").read_text().endswith("1024,1.5,0.1,12.0,3,0,1.0,1000.0\n")
+    assert not old.exists() and (new / "curve.csv").read_text().endswith("2048,1.5,0.1,12.0,3,0,2.0,1000.0\n")
     assert (new / "meta.json").read_text() == '{"status": "complete"}\n'
     assert json.loads((new / "config.json").read_text())["rekeyed_from"]["code"] == rekey.LEGACY_CODE
     assert other[0][0].exists()
     status = repro("status", results=results).stdout
-    assert "done  [smoke]\n" in status and "[smoke]  [stale: keyed by source code, before behaviour versions]" in status
+    assert "done  [smoke]  [unverified]\n" in status  # written before runs recorded digests
+    assert "[smoke]  [unverified]  [stale: keyed by source code, before behaviour versions]" in status
     assert "0 run(s) re-keyed" in repro("rekey", results=results).stdout
 
 

@@ -115,6 +115,22 @@ BAD = {
                                           ["'curve_by'", "'variant'", "no [variants.NAME] tables"]),
     "ppo learning rate overflowing torch": (("learning_rate = 1e-4", "learning_rate = 1e38"),
                                             ["'learning_rate'", "1e+38", "[1e-12, 1000.0]"]),
+    # sizes, counts and floats beyond what torch, float32 and the machine take: refused here, not in training
+    "layer of 136 TB": (("learning_rate = 1e-4", "actor_hidden = [1_000_000_000_000]"),
+                        ["'actor_hidden[0]'", "1000000000000", "[1, 4096]"]),
+    "too many layers": (("learning_rate = 1e-4", f"critic_hidden = {[8] * 17}"), ["'critic_hidden'", "16 or fewer"]),
+    "clip range overflowing float32": (("learning_rate = 1e-4", "clip_range = 1e308"), ["'clip_range'", "[1e-12, 100.0]"]),
+    "a billion epochs": (("learning_rate = 1e-4", "n_epochs = 1_000_000_000"), ["'n_epochs'", "[1, 1000]"]),
+    "1024 envs": (("learning_rate = 1e-4", "n_envs = 1024"), ["'n_envs'", "1024", "[1, 128]"]),
+    "log_std_init huge": (("learning_rate = 1e-4", "log_std_init = 1000.0"), ["'log_std_init'", "[-10.0, 1.0]"]),
+    "log_std_init tiny": (("learning_rate = 1e-4", "log_std_init = -1000.0"), ["'log_std_init'", "[-10.0, 1.0]"]),
+    "ent_coef 1e300": (("learning_rate = 1e-4", "ent_coef = 1e300"), ["'ent_coef'", "[0.0, 1.0]"]),
+    "buffer beyond memory": (("learning_rate = 1e-4", "buffer_size = 1_000_000_000"), ["'buffer_size'", "[2, 1048576]"]),
+    "smoothing 1e21": (('curve_by = "method"', 'curve_by = "method"\nsmoothing = 1_000_000_000_000_000_000_000'),
+                       ["[plot]", "'smoothing'", "[1, 10000]"]),
+    "steps beyond any run": (("steps = 40960", "steps = 100_000_000_000"), ["'steps'", "[1, 10000000000]"]),
+    "k_b nested 20,000 deep": (("[0.1, 0.5]", "[" * 20_000 + "]" * 20_000), ["nested too deep", "at most 32"]),
+    "k_b nested 40 deep": (("[0.1, 0.5]", "[" * 40 + "0.5" + "]" * 40), ["key 'k_b'", "more than 32 deep"]),
 }
 
 
