@@ -49,7 +49,8 @@ def _number(key: str, value: Any, low: float, high: float, low_open: bool = Fals
     ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
     number = float(value) if ok else float("nan")
     if not (np.isfinite(number) and (number > low if low_open else number >= low) and number <= high):
-        raise ReproError(f"{key} = {value!r}; allowed: a number in {'(' if low_open else '['}{low:g}, {high:g}]")
+        within = f" in {'(' if low_open else '['}{low:g}, {high:g}]" if np.isfinite(low) else ""
+        raise ReproError(f"{key} = {value!r}; allowed: a finite number{within}")
     return number
 
 
@@ -78,8 +79,8 @@ def check_keywords(keywords: dict[str, Any]) -> None:
     low, high = K_B_RANGE
     if not values or (isinstance(k_b, np.ndarray) and k_b.ndim != 1):
         raise ReproError(f"k_b = {k_b!r}; allowed: a number in [{low:g}, {high:g}] or a list of one per joint")
-    for value in values:
-        _number("k_b", value, low, high)
+    for value in values:  # its range is feedback_gain's to check (Eq. 7; IML uses no k_b)
+        _number("k_b", value, -np.inf, np.inf)
     table = keywords["k_b_joints"]
     if table is not None and not isinstance(table, dict):
         raise ReproError(f"k_b_joints = {table!r}; allowed: None or a dict of joint kind or joint name -> ratio")
