@@ -101,10 +101,10 @@ def test_a_ctrl_c_right_after_the_start_leaves_no_run_out_of_the_tally(tmp_path:
         time.sleep(delay)
         os.killpg(runner.pid, signal.SIGINT)
         out, err = runner.communicate(timeout=120)
-        assert "Traceback" not in out + err
-        if runner.returncode == 2:  # the Ctrl-C came before the launch started (while the spec loaded)
+        assert "Traceback" not in out + err and runner.returncode == 130, out + err
+        if "2 runs: " not in out:  # the Ctrl-C came before the launch began (while the spec loaded)
+            assert "repro: interrupted" in err and "start " not in out, out + err
             continue
-        assert runner.returncode == 130, out + err
         _tally(out, 2)
 
 
