@@ -11,6 +11,7 @@ minutes and what the robot did (mean yaw rate, forward distance per minute) with
 means with bootstrap CIs (online_stats). Runs that are missing, partial or corrupt are listed, never plotted.
 """
 
+import contextlib
 import csv
 import importlib.util
 import math
@@ -23,7 +24,7 @@ import numpy as np
 
 from repro import paths
 from repro.analysis import adaptation, stats
-from repro.files import CONFIG_FILE, CURVE_FILE, POLICY_FILE, read_curve, read_json
+from repro.files import CONFIG_FILE, CURVE_FILE, POLICY_FILE, atomic_output, read_curve, read_json
 from repro.harness.cache import policy_unavailable, run_commit, run_state
 from repro.harness.elsewhere import environment_label, result_dir
 from repro.harness.spec import CURVE_BY, PLOT_PANELS, RunConfig, Spec, expand
@@ -420,10 +421,15 @@ def _save(fig: Any, figure: str, smoke: bool, missing: tuple[str, ...]) -> list[
     plt = _pyplot()
     written = _figure_files(figure, smoke)
     written[0].parent.mkdir(parents=True, exist_ok=True)
-    for path in written:
-        # no CreationDate in the PDF: replotting the same cache gives the same bytes (no git noise)
-        fig.savefig(path, dpi=DPI, metadata={"CreationDate": None} if path.suffix == ".pdf" else None)
-    plt.close(fig)
+    try:  # both whole or neither: a full disk leaves the old PNG and PDF as they were, never one of each
+        with contextlib.ExitStack() as outputs:
+            for path in written:
+                temp = outputs.enter_context(atomic_output(path))
+                # no CreationDate in the PDF: replotting the same cache gives the same bytes (no git noise)
+                fig.savefig(temp, dpi=DPI, format=path.suffix[1:],
+                            metadata={"CreationDate": None} if path.suffix == ".pdf" else None)
+    finally:
+        plt.close(fig)
     if missing:
         print(f"{figure}: {len(missing)} run(s) not plotted:")
         for item in missing:
