@@ -62,7 +62,7 @@ def test_kill_9_of_the_forkserver_fails_the_affected_runs_with_a_resume_hint(tmp
     spec, folders = _spec(tmp_path, "fork", 1024, k_b="[0.5, 1.0, 1.5]")
     rng = random.Random(7)
     for attempt in range(3):
-        runner = _start(spec, "--jobs", "1")
+        runner = _start(spec, "--jobs", "1", "--force")  # work for a forkserver even if an attempt finished all
         deadline = time.monotonic() + 60
         while not (server := [pid for pid, cmd in _children(runner.pid) if "forkserver" in cmd]):
             assert time.monotonic() < deadline and runner.poll() is None, "no forkserver started"

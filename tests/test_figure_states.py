@@ -16,6 +16,7 @@ def test_list_plot_and_report_agree_on_done_partial_missing_and_stale_runs(tmp_p
     done, partial, missing, stale = expand(load_spec(str(spec)), smoke=True)
     write_run(done, [1.0, 2.0, 3.0, 4.0])
     folder = write_run(partial, [1.0, 2.0])
+    (folder / CURVE_FILE).write_text((folder / CURVE_FILE).read_text().replace("\n4096,", "\n2048,"))  # cut short
     (folder / "meta.json").write_text(json.dumps({"status": "interrupted"}))
     old = write_run(stale, [5.0, 6.0, 7.0, 8.0])
     elsewhere = old.with_name(f"{stale.name}-0123456789ab")  # as if keyed by another checkout's settings

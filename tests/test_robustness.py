@@ -709,7 +709,7 @@ def test_corrupt_finished_runs_are_reported_never_plotted_and_kept(tmp_path: Pat
     before = {p: p.read_bytes() for f in folders for p in f.rglob("*")  if p.is_file()}
 
     status = repro("status").stdout
-    lines = {line.split()[0]: line for line in status.splitlines()}
+    lines = {line.split()[0]: line for line in status.splitlines() if line.startswith("damaged/")}
     assert set(lines) == {f"damaged/{f.name}" for f in folders}
     assert len({line.index(line.split()[1]) for line in lines.values()}) == 1, "the states form one column"
     assert lines[f"damaged/{torn.name}"].split(None, 1)[1].startswith("corrupt (curve.csv: last line is cut off)")
