@@ -9,7 +9,7 @@ and a line per curve (seed means), and writes results/replays/<figure>[_smoke][_
 Study policies are not committed (.gitignore), so this CSV is what keeps their replays.
 """
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -84,6 +84,18 @@ def check_nothing_lost(spec: Spec, configs: list[RunConfig], smoke: bool, noise:
                          "back into the run folder, or delete the CSV and its .json to write them without.")
 
 
+def _replayable(configs: list[RunConfig], missing: list[str]) -> Iterator[tuple[RunConfig, Path]]:
+    """Each run with the folder a reader takes for it, where its policy can be loaded; the others are
+    added to `missing` with the reason."""
+    for config in configs:
+        folder = result_dir(config)
+        unavailable = policy_unavailable(folder)
+        if unavailable is None:
+            yield config, folder
+        else:
+            missing.append(f"{config.name} ({unavailable})")
+
+
 def replay_figure(spec: Spec, smoke: bool = False, episodes: int = 1, noise: bool = False,
                   say: Callable[[str], None] = lambda line: None) -> tuple[list[Replay], list[str]]:
     """Replays of each gait's feedforward, then of every complete run (spec order); and the runs
@@ -95,12 +107,7 @@ def replay_figure(spec: Spec, smoke: bool = False, episodes: int = 1, noise: boo
     for gait in dict.fromkeys(c.gait for c in configs):
         replays.append(Replay(f"{gait} {FEEDFORWARD}", FEEDFORWARD, None, tuple(evaluate(gait))))
         say(line(replays[-1].curve, replays[-1].episodes[0]))
-    for config in configs:
-        folder = result_dir(config)
-        unavailable = policy_unavailable(folder)
-        if unavailable is not None:
-            missing.append(f"{config.name} ({unavailable})")
-            continue
+    for config, folder in _replayable(configs, missing):
         played = tuple(evaluate(config.gait, folder / POLICY_FILE, episodes, noise))
         replays.append(Replay(curve_name(config), config.name, config, played))
         for i, episode in enumerate(played):
@@ -177,12 +184,7 @@ def replay_behaviour(spec: Spec, smoke: bool, episodes: int, spread_rad: float,
     for gait in dict.fromkeys(c.gait for c in configs):
         add(f"{gait} {FEEDFORWARD}", FEEDFORWARD, "", "deterministic",
             evaluate(gait, episodes=episodes, start_spread_rad=spread_rad))
-    for config in configs:
-        folder = result_dir(config)
-        unavailable = policy_unavailable(folder)
-        if unavailable is not None:
-            missing.append(f"{config.name} ({unavailable})")
-            continue
+    for config, folder in _replayable(configs, missing):
         for noise in (False, True):
             add(curve_name(config), config.name, config.seed, "noise" if noise else "deterministic",
                 evaluate(config.gait, folder / POLICY_FILE, episodes, noise, start_spread_rad=spread_rad))
