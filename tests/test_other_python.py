@@ -70,11 +70,11 @@ def test_the_figures_and_the_report_come_out_as_committed_labelled_with_the_cach
         plotted = repro_on(second_python, "plot", "all", "--profile", profile, figures=tmp_path)
         assert plotted.returncode == 0, plotted.stdout + plotted.stderr
         assert "not rendered: loading a policy needs torch, stable_baselines3" in plotted.stdout, plotted.stdout
+    written = repro_on(second_python, "report", figures=tmp_path)  # it draws the performance profiles
+    assert written.returncode == 0, written.stderr
     drawn = {path.name for path in (ROOT / "paper_figures").glob("fig*.png")
              if not path.name.startswith(("fig10_", "fig11_", "fig16_"))}  # the snapshots load policies (torch)
     assert drawn <= {path.name for path in tmp_path.glob("*.png")}, sorted(drawn)
-    written = repro_on(second_python, "report", figures=tmp_path)
-    assert written.returncode == 0, written.stderr
     assert (tmp_path / "REPORT.csv").read_text() == (ROOT / "paper_figures" / "REPORT.csv").read_text()
     report = (tmp_path / "REPORT.md").read_text().splitlines()
     label = [line for line in report if line.startswith("Runs made with other library versions than this machine's")]
