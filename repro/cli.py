@@ -14,7 +14,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from types import ModuleType
 
-from repro.errors import ReproError, user_os_error
+from repro.errors import TRAINING_STACK, ReproError, user_os_error
 from repro.harness.cache import (
     RunState,
     lock_holder,
@@ -27,10 +27,6 @@ from repro.harness.cache import (
 from repro.harness.elsewhere import environment_label, result_dir
 from repro.harness.launch import BACKENDS, count_text, launch, live_progress
 from repro.harness.spec import RunConfig, Spec, expand, figure_names, load_spec
-
-
-# module -> requirement of what training, replays and exports import (plots, the report, list and status don't)
-TRAINING_STACK = {"torch": "torch==2.13.0", "stable_baselines3": "stable-baselines3", "tensorboard": "tensorboard"}
 
 
 class _Parser(argparse.ArgumentParser):

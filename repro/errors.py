@@ -7,6 +7,9 @@ disk, a read-only folder, a file where a folder belongs): user_os_error words it
 
 import errno
 
+# module -> requirement of what training, replays and exports import (plots, the report, list and status don't)
+TRAINING_STACK = {"torch": "torch==2.13.0", "stable_baselines3": "stable-baselines3", "tensorboard": "tensorboard"}
+
 
 class ReproError(Exception):
     """A user-facing error whose message says which file, which key, what is allowed."""

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from repro import paths
-from repro.errors import ReproError
+from repro.errors import TRAINING_STACK, ReproError
 from repro.files import META_FILE, read_curve, read_json
 from repro.harness.cache import FINISHED, library_versions, run_folders, run_state
 from repro.harness.spec import RunConfig, load_ppo_defaults
@@ -43,7 +43,7 @@ TRAININGS = {
 }
 TRAINING_PPO = {"buffer_size": 512, "batch_size": 128, "n_envs": 2, "actor_hidden": [64, 64], "critic_hidden": [32]}
 TRAINING_STEPS = 1024
-TRAINING_NEEDS = ("torch", "stable_baselines3", "tensorboard")  # a rollout needs only the simulator
+TRAINING_NEEDS = tuple(TRAINING_STACK)  # a rollout needs only the simulator
 
 # |measured - reference| <= ABS + REL * |reference|, per number. A rollout is float64 physics: an
 # environment that rounds one operation differently stays within 1e-9 of the reference through 300
