@@ -161,7 +161,9 @@ def stale_reason(folder: Path, config: RunConfig) -> str | None:
         return f"its {', '.join(changed)} data changed"
     if canonical_json(recorded.get("settings")) != canonical_json(ingredients["settings"]):
         return "other settings"
-    return None if recorded.get("versions") != ingredients["versions"] else "other settings"
+    if recorded.get("versions") != ingredients["versions"]:
+        return None  # the key differs by library versions alone: made elsewhere, not stale
+    return "other settings"  # the same recorded ingredients under another key: settings it did not record
 
 
 def run_dir(config: RunConfig, key: str | None = None) -> Path:
