@@ -26,7 +26,8 @@ from repro.harness.cache import (
 )
 from repro.harness.elsewhere import environment_label, result_dir
 from repro.harness.launch import BACKENDS, count_text, launch, live_progress
-from repro.harness.spec import RunConfig, Spec, expand, figure_names, load_spec
+from repro.settings import RunSettings
+from repro.harness.spec import Spec, expand, figure_names, load_spec
 
 
 class _Parser(argparse.ArgumentParser):
@@ -220,7 +221,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.address is not None and args.backend != "ray":
         raise ReproError(f"--address {args.address} is a Ray cluster's address; it needs --backend ray")
     specs = _specs(args.figures, args.profile)  # all validated before anything runs
-    configs: list[RunConfig] = []
+    configs: list[RunSettings] = []
     for spec in specs:
         if spec.sources:
             print(f"{spec.figure} uses the runs of {', '.join(s.figure for s in spec.sources)}")
@@ -243,7 +244,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return code
 
 
-def _only(configs: list[RunConfig], patterns: list[str], figures: list[str]) -> list[RunConfig]:
+def _only(configs: list[RunSettings], patterns: list[str], figures: list[str]) -> list[RunSettings]:
     """The runs named (as `repro list` names them) by one of the shell-style patterns; all without any.
     A pattern that names no run is an error, not a launch that silently trains nothing."""
     if not patterns:
@@ -255,7 +256,7 @@ def _only(configs: list[RunConfig], patterns: list[str], figures: list[str]) -> 
     return [config for config in configs if _named(config, patterns)]
 
 
-def _named(config: RunConfig, patterns: list[str]) -> bool:
+def _named(config: RunSettings, patterns: list[str]) -> bool:
     return not patterns or any(fnmatch.fnmatchcase(config.name, pattern) for pattern in patterns)
 
 

@@ -27,7 +27,8 @@ from repro.files import (
     atomic_write_text,
 )
 from repro.harness.cache import run_dir
-from repro.harness.spec import RunConfig, expand, load_spec
+from repro.settings import RunSettings
+from repro.harness.spec import expand, load_spec
 from repro.paths import ROOT
 
 # One INL biped stepping run; its [smoke] block sets the steps (format it with steps=N).
@@ -54,7 +55,7 @@ COMMIT = "0123456789abcdef0123456789abcdef01234567"
 CONFIG = expand(load_spec("fig7"), smoke=True)[0]  # a run config for folders written by hand
 
 
-def write_run(config: RunConfig, rewards: Sequence[float], lengths: Sequence[float] | None = None) -> Path:
+def write_run(config: RunSettings, rewards: Sequence[float], lengths: Sequence[float] | None = None) -> Path:
     """A complete run folder: config, meta (complete), one curve row per PPO iteration (the last at the
     run's steps at least, as a finished run's curve reaches them), a policy zip."""
     folder = run_dir(config)
@@ -74,7 +75,7 @@ def write_run(config: RunConfig, rewards: Sequence[float], lengths: Sequence[flo
     return folder
 
 
-def rows(config: RunConfig) -> int:
+def rows(config: RunSettings) -> int:
     """How many curve rows a run of this length logs (one per buffer, the last one may overshoot)."""
     return math.ceil(config.steps / config.ppo["buffer_size"])
 
@@ -86,7 +87,7 @@ def ramp(n: int, top: float, tau: float, start: float = 0.0, seed: int = 0, nois
     return list(start + (top - start) * (1 - np.exp(-i / tau)) + rng.normal(0, noise, n))
 
 
-def write_range(config: RunConfig, period: tuple[float, float], amplitude: tuple[float, float],
+def write_range(config: RunSettings, period: tuple[float, float], amplitude: tuple[float, float],
                 settings: dict | None = None) -> Path:
     """range.csv + config.json as repro.analysis.adaptation writes them, for one source run."""
     out = adaptation.output_dir(run_dir(config))

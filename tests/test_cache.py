@@ -162,7 +162,7 @@ def test_every_committed_run_of_the_current_behaviour_is_a_cache_hit_on_a_fresh_
     for folder in cache.run_folders():
         record = json.loads((folder / "config.json").read_text())
         if record.get("behaviour") == cache.BEHAVIOUR and record.get("versions") == cache.library_versions():
-            config = cache.RunConfig.from_dict(record["config"])
+            config = cache.RunSettings.from_dict(record["config"])
             assert folder.name.endswith(run_key(config)[:12]) and record["key"] == run_key(config), folder
     listed = repro("list", "fig5", "fig6", "fig7", results=committed).stdout
     assert [line.split(":")[1].strip() for line in listed.splitlines() if " runs: " in line] == \

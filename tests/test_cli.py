@@ -18,7 +18,8 @@ from helpers import SPEC, start_and_wait_for_a_checkpoint
 
 from repro.analysis.plots import load_curves
 from repro.harness.cache import run_dir, run_state
-from repro.harness.spec import RunConfig, expand, load_spec
+from repro.settings import RunSettings
+from repro.harness.spec import expand, load_spec
 from repro.paths import ROOT
 
 
@@ -356,7 +357,7 @@ def test_a_variant_trains_once_per_setting_and_reuses_an_identical_run_of_anothe
     assert (same.name, other.name) == ("INL_kb0.5_biped_stepping_float32_s0_smoke", "INL_kb0.5_biped_stepping_lr1e-4_s0_smoke")
     assert f"cache hit   study/{same.name}: copied from {source}" in result.stdout
     recorded = json.loads((run_dir(same) / "config.json").read_text())["config"]
-    assert RunConfig.from_dict(recorded) == same  # the copy carries its own figure, name and variant
+    assert RunSettings.from_dict(recorded) == same  # the copy carries its own figure, name and variant
     assert (run_dir(same) / "curve.csv").read_text() == (source / "curve.csv").read_text()
     trained = json.loads((run_dir(other) / "config.json").read_text())["config"]
     assert trained["variant"] == "lr1e-4" and trained["ppo"]["learning_rate"] == 1e-4

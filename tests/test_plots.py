@@ -21,13 +21,14 @@ from repro.files import (
     atomic_write_text,
 )
 from repro.harness.cache import run_dir
-from repro.harness.spec import RunConfig, expand, load_spec
+from repro.settings import RunSettings
+from repro.harness.spec import expand, load_spec
 from repro.paths import ROOT
 
 
-def write_figure(figure: str, curve: Callable[[RunConfig], list[float]], smoke: bool = False,
-                 skip: Callable[[RunConfig], bool] = lambda c: False,
-                 lengths: Callable[[RunConfig], list[float] | None] = lambda c: None) -> list[RunConfig]:
+def write_figure(figure: str, curve: Callable[[RunSettings], list[float]], smoke: bool = False,
+                 skip: Callable[[RunSettings], bool] = lambda c: False,
+                 lengths: Callable[[RunSettings], list[float] | None] = lambda c: None) -> list[RunSettings]:
     configs = expand(load_spec(figure), smoke=smoke)
     for config in configs:
         if not skip(config):

@@ -17,16 +17,17 @@ from repro.analysis.claims import load_claims
 from repro.analysis.judge import FAILS, HOLDS, NOT_REPRODUCED, REPRODUCED, UNDECIDED
 from repro.analysis.plots import SeedCurve
 from repro.harness.cache import run_key
-from repro.harness.spec import LITERAL, RunConfig, expand, load_spec
+from repro.settings import RunSettings
+from repro.harness.spec import LITERAL, expand, load_spec
 
 NARROW = {"march_walk", "jump", "hop"}  # the biped motions with narrower ranges, whatever the robot's table
-Curve = Callable[[RunConfig], list[float]]
+Curve = Callable[[RunSettings], list[float]]
 
 
 def stepping(fail: bool) -> Curve:
     """Figs. 5/6: INL = INL-RO fast and high, IML-RO slow (slower on the quadruped), IML low.
     With fail: INL-RO ends lower, IML as high as IML-RO, IML-RO as fast as INL."""
-    def curve(c: RunConfig) -> list[float]:
+    def curve(c: RunSettings) -> list[float]:
         n, s = rows(c), c.seed
         slow = 12 if c.robot == "biped" else 20
         shapes = {
@@ -40,30 +41,30 @@ def stepping(fail: bool) -> Curve:
 
 def kb_curves(fail: bool) -> Curve:
     """Fig. 7: 0.5/1 fast and high; 0.1/0.3 fast but lower; 1.2/1.5 slow. With fail: all the same."""
-    def curve(c: RunConfig) -> list[float]:
+    def curve(c: RunSettings) -> list[float]:
         shapes = {0.1: (700, 1), 0.3: (720, 1), 0.5: (1000, 4), 1.0: (990, 4)}
         top, tau = (1000, 3) if fail else shapes.get(c.k_b, (1000, 15))
         return ramp(rows(c), top, tau, seed=c.seed)
     return curve
 
 
-def survives(fail_gait: str | None) -> Callable[[RunConfig], list[float]]:
+def survives(fail_gait: str | None) -> Callable[[RunSettings], list[float]]:
     """Episode lengths: 100 rising to the full 1000 steps within 10 logged iterations (not for fail_gait)."""
-    def lengths(c: RunConfig) -> list[float]:
+    def lengths(c: RunSettings) -> list[float]:
         top = 600.0 if c.gait == fail_gait else 1000.0
         return [min(top, 100.0 + 100.0 * i) for i in range(rows(c))]
     return lengths
 
 
-def write_curves(figure: str, curve: Curve, lengths: Callable[[RunConfig], list[float] | None] = lambda c: None,
-                 smoke: bool = False, skip: Callable[[RunConfig], bool] = lambda c: False,
+def write_curves(figure: str, curve: Curve, lengths: Callable[[RunSettings], list[float] | None] = lambda c: None,
+                 smoke: bool = False, skip: Callable[[RunSettings], bool] = lambda c: False,
                  profile: str | None = None) -> None:
     for config in expand(load_spec(figure, profile), smoke=smoke):
         if not skip(config):
             write_run(config, curve(config), lengths(config))
 
 
-def write_ranges(fail: bool, skip: Callable[[RunConfig], bool] = lambda c: False, profile: str | None = None) -> None:
+def write_ranges(fail: bool, skip: Callable[[RunSettings], bool] = lambda c: False, profile: str | None = None) -> None:
     """Fig. 12: walk and level walk 0.3-3, march walk/jump/hop 0.7-1.4, quadruped 0.5-2; fail: hop has no range."""
     for config in (c for c in expand(load_spec("fig12", profile)) if not skip(c)):
         motion = config.gait.removeprefix(f"{config.robot}_")
@@ -74,10 +75,10 @@ def write_ranges(fail: bool, skip: Callable[[RunConfig], bool] = lambda c: False
         write_range(config, span, span)
 
 
-def behaviour(fail: bool) -> Callable[[RunConfig], dict[str, float]]:
+def behaviour(fail: bool) -> Callable[[RunSettings], dict[str, float]]:
     """Replay measures of each run: the paper's story (IML stands, every other policy steps and stays up,
     walks walk, jumps leave the ground); with fail, the hop falls and the walk stands."""
-    def measures(c: RunConfig) -> dict[str, float]:
+    def measures(c: RunSettings) -> dict[str, float]:
         motion = c.gait.removeprefix(f"{c.robot}_")
         out = {"length": 1000.0, "min_foot_air_pct": 0.0 if c.method == "IML" else 40.0, "flight_pct": 0.0,
                "distance_m": 0.1, "foot_lift_cm": 4.0, "touchdown_hz": 1.2, "alternation": 1.0,
@@ -92,8 +93,8 @@ def behaviour(fail: bool) -> Callable[[RunConfig], dict[str, float]]:
     return measures
 
 
-def write_replays(figure: str, measures: Callable[[RunConfig], dict[str, float]], profile: str | None = None,
-                  skip: Callable[[RunConfig], bool] = lambda c: False) -> None:
+def write_replays(figure: str, measures: Callable[[RunSettings], dict[str, float]], profile: str | None = None,
+                  skip: Callable[[RunSettings], bool] = lambda c: False) -> None:
     """results/replays/<figure>_v2.csv as `repro replay FIG --behaviour` writes it, with made-up measures."""
     spec = load_spec(figure, profile)
     configs = [c for c in expand(spec) if not skip(c)]
@@ -174,7 +175,7 @@ def test_every_claim_not_reproduced_on_curves_and_replays_built_against_it() -> 
 def test_a_check_whose_interval_straddles_its_bound_is_undecided_with_the_seeds_that_would_decide_it() -> None:
     """IML ends 150 below IML-RO (much = 0.25 x 900 = 225 needed) with seeds spread +-200: the runs
     cannot tell, and the report says how many seeds would."""
-    def curve(c: RunConfig) -> list[float]:
+    def curve(c: RunSettings) -> list[float]:
         top = {"INL": 1000, "INL-RO": 1000, "IML-RO": 900, "IML": 750 + 200 * (c.seed - 1)}[c.method]
         return ramp(rows(c), top, 3, seed=c.seed + 10 * len(c.method), noise=1.0)
 

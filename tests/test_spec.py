@@ -6,10 +6,10 @@ from pathlib import Path
 import pytest
 
 from repro.errors import ReproError
+from repro.settings import RunSettings
 from repro.harness.spec import (
     DEFAULT_SMOKE,
     FULL_CHECKPOINT_EVERY,
-    RunConfig,
     expand,
     figure_names,
     load_ppo_defaults,
@@ -266,19 +266,19 @@ def test_variants_are_a_grid_axis_layered_between_ppo_and_smoke(tmp_path: Path) 
     assert smoke_bf16.ppo == {**defaults, "learning_rate": 1e-4, "matmul_precision": "bfloat16",
                               "buffer_size": 1024, "batch_size": 256}  # [smoke.ppo] has the last word
     assert len(smoke) == 3 * 2 and {c.variant for c in smoke} == {"slow", "bf16"}
-    assert RunConfig.from_dict(bf16.to_dict()) == bf16
+    assert RunSettings.from_dict(bf16.to_dict()) == bf16
 
 
 def test_run_config_round_trips_and_rejects_stale_dicts() -> None:
     config = expand(load_spec("fig7"))[0]
     data = config.to_dict()
-    assert RunConfig.from_dict(data) == config
+    assert RunSettings.from_dict(data) == config
     with pytest.raises(ValueError):
-        RunConfig.from_dict({**data, "extra": 1})
+        RunSettings.from_dict({**data, "extra": 1})
     with pytest.raises(ValueError):
-        RunConfig.from_dict({k: v for k, v in data.items() if k != "seed"})
+        RunSettings.from_dict({k: v for k, v in data.items() if k != "seed"})
     older = {k: v for k, v in data.items() if k != "variant"}  # a config.json written before [variants]
-    assert RunConfig.from_dict(older) == config and config.variant == ""
+    assert RunSettings.from_dict(older) == config and config.variant == ""
 
 
 # --- what a user's spec may leave out -------------------------------------------------------------
@@ -423,7 +423,7 @@ def test_fig16_expands_to_one_run_per_task_and_seed_of_about_20_simulated_minute
     assert (turn.k_b, turn.k_b_joints, forward.k_b, forward.k_b_joints) == (0.0, {"hip_roll": 0.15}, 0.07, {"hip_roll": 0.0})
     assert turn.online == {"learn_steps": 330, "update_steps": 100, "recover_steps": 120, "start_steps": 120}
     assert turn.steps == 218 * 330 and turn.observation == "onboard"  # 218 episodes of 5.5 s: 19.98 minutes
-    assert RunConfig.from_dict(turn.to_dict()) == turn
+    assert RunSettings.from_dict(turn.to_dict()) == turn
     assert [c.steps for c in expand(load_spec("fig16"), smoke=True)] == [660, 660]
 
 
@@ -440,6 +440,6 @@ def test_a_run_config_written_before_the_new_fields_reads_with_their_baselines()
 
     old = {k: v for k, v in expand(load_spec("fig5"))[0].to_dict().items()
            if k not in ("observation", "k_b_joints", "online")}
-    config = RunConfig.from_dict(old)
+    config = RunSettings.from_dict(old)
     assert (config.observation, config.k_b_joints, config.online) == (
         BASELINES["observation"], BASELINES["k_b_joints"], BASELINES["online"])

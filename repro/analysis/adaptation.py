@@ -27,7 +27,7 @@ from repro.files import (
 )
 from repro.harness.cache import LABELS, policy_unavailable, run_dir
 from repro.harness.elsewhere import result_dir
-from repro.harness.spec import RunConfig
+from repro.settings import RunSettings
 
 KNOBS = ("period", "amplitude")
 UP, DOWN, MAX_FACTOR, MIN_FACTOR = 1.25, 0.8, 5.0, 0.1
@@ -51,7 +51,7 @@ class Episode:
     holds: bool = False
 
 
-def evaluate(policy, config: RunConfig, knob: str, factor: float, steps: int) -> Episode:
+def evaluate(policy, config: RunSettings, knob: str, factor: float, steps: int) -> Episode:
     """One deterministic episode of `policy` with the feedforward knob scaled by `factor`."""
     from repro.analysis.evaluate import run_episode
     from repro.sim.env import InstructionEnv
@@ -67,7 +67,7 @@ def evaluate(policy, config: RunConfig, knob: str, factor: float, steps: int) ->
                    played.mean_forward_speed_m_s)
 
 
-def adaptation_range(policy, config: RunConfig, knob: str, steps: int) -> tuple[float, float, list[Episode]]:
+def adaptation_range(policy, config: RunSettings, knob: str, steps: int) -> tuple[float, float, list[Episode]]:
     """(low, high) factors at which the gait still holds, and every episode evaluated on the way.
 
     A gait that does not hold at factor 1 (not learned) has no range: (nan, nan).
@@ -132,7 +132,7 @@ def range_folders(orphans_only: bool = False) -> list[Path]:
     return [out for out in folders if not any(src.parent.name != "fig12" for src in root.glob(f"*/{out.name}"))]
 
 
-def range_config(config: RunConfig) -> dict:
+def range_config(config: RunSettings) -> dict:
     """What a range folder's config.json records: a different one means the range is stale. The source's
     labels (figure, name, profile) are left out: a twin under another figure or profile is the same run
     (its folder name holds the key), so fig12 and fig12_adapted share its range instead of redoing it."""
@@ -140,7 +140,7 @@ def range_config(config: RunConfig) -> dict:
     return {"source_run": result_dir(config).name, "source_config": behaviour, "settings": settings(config.smoke)}
 
 
-def ranges_cached(config: RunConfig) -> bool:
+def ranges_cached(config: RunSettings) -> bool:
     """Its ranges are on disk, measured for this source run (made here or elsewhere) and the current settings."""
     out = output_dir(result_dir(config))
     on_disk = (out / "range.csv").exists() and (out / CONFIG_FILE).exists()
@@ -151,12 +151,12 @@ def _measurable(source: Path) -> bool:
     return policy_unavailable(source) is None
 
 
-def _needs_evaluation(config: RunConfig) -> bool:
+def _needs_evaluation(config: RunSettings) -> bool:
     """The source run can be measured and its ranges are not cached for the current settings."""
     return _measurable(run_dir(config)) and not ranges_cached(config)
 
 
-def evaluate_run(config: RunConfig) -> Path | None:
+def evaluate_run(config: RunSettings) -> Path | None:
     """Measure (or reuse) both ranges of one finished source run; None if it is not finished or has
     no policy."""
     source = run_dir(config)
@@ -194,7 +194,7 @@ def _init_evaluator() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def evaluate_runs(configs: list[RunConfig], jobs: int) -> Iterator[tuple[RunConfig, Path | None]]:
+def evaluate_runs(configs: list[RunSettings], jobs: int) -> Iterator[tuple[RunSettings, Path | None]]:
     """evaluate_run for each config, `jobs` source runs at a time, yielded in the configs' order.
 
     Each evaluation is a few dozen serial episodes of one policy, so source runs are the

@@ -27,7 +27,8 @@ from repro.analysis import adaptation, stats
 from repro.files import CONFIG_FILE, CURVE_FILE, POLICY_FILE, atomic_output, read_curve, read_json
 from repro.harness.cache import policy_unavailable, run_commit, run_state
 from repro.harness.elsewhere import environment_label, result_dir
-from repro.harness.spec import CURVE_BY, PLOT_PANELS, RunConfig, Spec, expand
+from repro.settings import RunSettings
+from repro.harness.spec import CURVE_BY, PLOT_PANELS, Spec, expand
 from repro.sim.robots import CONTROL_DT_S
 
 FIG_SIZE_IN = (9.0, 5.6)
@@ -55,7 +56,7 @@ class Group:
     """One curve of a figure: the runs that differ only by seed."""
 
     label: str
-    configs: tuple[RunConfig, ...]
+    configs: tuple[RunSettings, ...]
     seeds: tuple[SeedCurve, ...]
 
 
@@ -92,11 +93,11 @@ def curve_by(spec: Spec) -> str:
     return next((axis for axis in CURVE_BY if varying[axis] > 1), "method")
 
 
-def _label(config: RunConfig, axis: str) -> str:
+def _label(config: RunSettings, axis: str) -> str:
     return f"k_b = {config.k_b:g}" if axis == "k_b" else str(getattr(config, axis))
 
 
-def _seed_curve(config: RunConfig, folder: Path) -> SeedCurve | str:
+def _seed_curve(config: RunSettings, folder: Path) -> SeedCurve | str:
     """The run's curve, or why it cannot be plotted."""
     try:
         rows = read_curve(folder / CURVE_FILE)
@@ -117,7 +118,7 @@ def load_curves(spec: Spec, smoke: bool) -> FigureRuns:
     """Every run of a curves spec: complete seeds grouped by curve, the others listed as missing."""
     axis = curve_by(spec)
     configs = expand(spec, smoke=smoke)
-    grouped: dict[tuple[str, str, float, str], list[RunConfig]] = {}
+    grouped: dict[tuple[str, str, float, str], list[RunSettings]] = {}
     for config in configs:
         grouped.setdefault((config.gait, config.method, config.k_b, config.variant), []).append(config)
     labels = [_label(members[0], axis) for members in grouped.values()]
@@ -200,7 +201,7 @@ class FigureRanges:
         return all((gait, knob) in have for gait in self.gaits for knob in adaptation.KNOBS)
 
 
-def _read_ranges(path: Path, config: RunConfig) -> list[Range]:
+def _read_ranges(path: Path, config: RunSettings) -> list[Range]:
     """range.csv's rows; ValueError if its columns, knobs or numbers are not what adaptation writes."""
     with open(path, newline="", encoding="utf-8") as handle:
         reader = csv.DictReader(handle)
@@ -303,7 +304,7 @@ ONLINE_OUTCOMES = (("yaw_rate", "mean yaw rate while learning", "rad/s", "yaw ra
                    ("forward_m_per_min", "forward distance along the initial heading", "m/min", "forward distance"))
 
 
-def _online_seed(config: RunConfig, folder: Path) -> OnlineSeed | str:
+def _online_seed(config: RunSettings, folder: Path) -> OnlineSeed | str:
     try:
         rows = read_curve(folder / CURVE_FILE)
         learn_min = config.online["learn_steps"] * CONTROL_DT_S / 60.0

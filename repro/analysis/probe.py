@@ -35,7 +35,8 @@ from repro import paths
 from repro.errors import ReproError
 from repro.files import atomic_write_json, atomic_write_text, csv_text
 from repro.harness.cache import run_key
-from repro.harness.spec import RunConfig, expand, load_spec
+from repro.settings import RunSettings
+from repro.harness.spec import expand, load_spec
 from repro.harness.worker import meta_base, single_torch_thread
 from repro.rl.train import InstructionPPO, build_model, make_env
 
@@ -45,7 +46,7 @@ COLUMNS = ("step", "epoch", "minibatch", "mean_abs_action_change", "kl", "outsid
 
 @dataclass(frozen=True)
 class Probe:
-    config: RunConfig
+    config: RunSettings
     rows: list[dict[str, Any]]  # one per Adam step of the first update, COLUMNS
     episodes: list[tuple[float, int, bool]]  # the first rollout's finished episodes: (return, length, failed)
     policy: dict[str, torch.Tensor]  # the policy's state_dict after the update, as a run's first checkpoint holds it
@@ -57,8 +58,8 @@ def kl_estimate(log_ratio: torch.Tensor) -> float:
     return float((torch.expm1(log_ratio) - log_ratio).mean())
 
 
-def find_run(figure: str, run: str, smoke: bool = False) -> RunConfig:
-    """The RunConfig a figure's spec gives the run named `run` (as `repro list` shows it)."""
+def find_run(figure: str, run: str, smoke: bool = False) -> RunSettings:
+    """The RunSettings a figure's spec gives the run named `run` (as `repro list` shows it)."""
     configs = {config.name: config for config in expand(load_spec(figure), smoke=smoke)}
     if run not in configs:
         close = difflib.get_close_matches(run, configs, n=1)
@@ -128,7 +129,7 @@ class _Nothing(BaseCallback):
         return True
 
 
-def probe(config: RunConfig) -> Probe:
+def probe(config: RunSettings) -> Probe:
     """The first rollout and first update of `config`'s run, as `repro run` trains it."""
     single_torch_thread()
     with tempfile.TemporaryDirectory() as tb_dir:

@@ -22,7 +22,8 @@ from repro.errors import ReproError
 from repro.files import POLICY_FILE, atomic_write_json, atomic_write_text, csv_text, read_json
 from repro.harness.cache import policy_unavailable, run_commit
 from repro.harness.elsewhere import result_dir, result_key
-from repro.harness.spec import RunConfig, Spec, expand
+from repro.settings import RunSettings
+from repro.harness.spec import Spec, expand
 
 FEEDFORWARD = "feedforward alone"
 BEHAVIOUR_SUFFIX = "_v2"
@@ -36,11 +37,11 @@ COLUMNS = ("curve", "run", "seed", "episode", "length", "fell", "return", "retur
 class Replay:
     curve: str  # the run's name without its seed, or "<gait> feedforward alone"
     run: str
-    config: RunConfig | None  # None for the feedforward alone
+    config: RunSettings | None  # None for the feedforward alone
     episodes: tuple[Episode, ...]
 
 
-def curve_name(config: RunConfig) -> str:
+def curve_name(config: RunSettings) -> str:
     """A run's name without its seed: the runs that one curve of the figure averages."""
     return config.name.removesuffix("_smoke").removesuffix(f"_s{config.seed}")
 
@@ -63,7 +64,7 @@ def behaviour_path(spec: Spec, smoke: bool) -> Path:
     return paths.results_dir() / "replays" / f"{spec.figure}{'_smoke' if smoke else ''}{BEHAVIOUR_SUFFIX}.csv"
 
 
-def check_nothing_lost(spec: Spec, configs: list[RunConfig], smoke: bool, noise: bool, behaviour: bool = False) -> None:
+def check_nothing_lost(spec: Spec, configs: list[RunSettings], smoke: bool, noise: bool, behaviour: bool = False) -> None:
     """Refuse to rewrite a replay CSV that holds a run which can no longer be replayed here (its policy.zip
     is not kept) but is still the same run by key: the new file would drop its only record."""
     record = (behaviour_path(spec, smoke) if behaviour else output_path(spec, smoke, noise)).with_suffix(".json")
@@ -84,7 +85,7 @@ def check_nothing_lost(spec: Spec, configs: list[RunConfig], smoke: bool, noise:
                          "back into the run folder, or delete the CSV and its .json to write them without.")
 
 
-def _replayable(configs: list[RunConfig], missing: list[str]) -> Iterator[tuple[RunConfig, Path]]:
+def _replayable(configs: list[RunSettings], missing: list[str]) -> Iterator[tuple[RunSettings, Path]]:
     """Each run with the folder a reader takes for it, where its policy can be loaded; the others are
     added to `missing` with the reason."""
     for config in configs:

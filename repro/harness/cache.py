@@ -49,10 +49,10 @@ from repro.files import (
     read_json,
     safe_name,
 )
-from repro.harness.spec import RunConfig
+from repro.settings import RunSettings
 from repro.tomlfile import read_toml
 
-LABELS = ("figure", "name", "variant", "profile")  # RunConfig fields that name a run, not how it trains
+LABELS = ("figure", "name", "variant", "profile")  # RunSettings fields that name a run, not how it trains
 
 PROSE_KEYS = ("description", "design", "hung_lift_cm")  # robot and gait keys that change no number: text, and
 # the foot lift a test expects of a gait
@@ -68,7 +68,7 @@ def canonical_json(obj: Any) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"))
 
 
-def key_settings(config: RunConfig) -> dict[str, Any]:
+def key_settings(config: RunSettings) -> dict[str, Any]:
     """The resolved settings that reach the simulation or the learner: the config minus its labels,
     and minus every option at the value that reproduces the behaviour from before it existed, so
     that adding an option leaves every existing key as it was (behaviour.BASELINES)."""
@@ -92,7 +92,7 @@ def _without_prose(table: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in table.items() if k not in PROSE_KEYS}
 
 
-def data_content(config: RunConfig, parse: Callable[[Path], dict[str, Any]] = read_toml) -> dict[str, Any]:
+def data_content(config: RunSettings, parse: Callable[[Path], dict[str, Any]] = read_toml) -> dict[str, Any]:
     """The parsed data this run reads: its robot table, its URDF's bytes (PyBullet parses those),
     its gait and its reward mix. A comment, a reordering or another robot's, gait's or mix's edit
     leaves it as it is. `parse` reads a data file by its path in the package: the file as it is now,
@@ -120,13 +120,13 @@ def library_versions() -> dict[str, str]:
     return versions
 
 
-def key_ingredients(config: RunConfig) -> dict[str, Any]:
+def key_ingredients(config: RunSettings) -> dict[str, Any]:
     """What the key hashes: the behaviour version (for the code), the settings, the data, the libraries."""
     return {"behaviour": BEHAVIOUR, "settings": key_settings(config), "data": data_content(config),
             "versions": library_versions()}
 
 
-def run_key(config: RunConfig) -> str:
+def run_key(config: RunSettings) -> str:
     return _key_of(key_ingredients(config))
 
 
@@ -134,13 +134,13 @@ def _key_of(ingredients: dict[str, Any]) -> str:
     return hashlib.sha256(canonical_json(ingredients).encode()).hexdigest()
 
 
-def config_record(config: RunConfig) -> dict[str, Any]:
+def config_record(config: RunSettings) -> dict[str, Any]:
     """A run folder's config.json: its key, what the key hashes, and the whole config (labels too)."""
     ingredients = key_ingredients(config)  # reads the run's data files once for both
     return {"key": _key_of(ingredients), **ingredients, "config": config.to_dict()}
 
 
-def stale_reason(folder: Path, config: RunConfig) -> str | None:
+def stale_reason(folder: Path, config: RunSettings) -> str | None:
     """Why the run in `folder` is not this checkout's run of `config` (None if it is): the first of
     behaviour version, data and settings that differs from what it recorded. Library versions alone
     never make a run stale: such a run was made elsewhere (repro.harness.elsewhere), and every reader uses it."""
@@ -166,7 +166,7 @@ def stale_reason(folder: Path, config: RunConfig) -> str | None:
     return "other settings"  # the same recorded ingredients under another key: settings it did not record
 
 
-def run_dir(config: RunConfig, key: str | None = None) -> Path:
+def run_dir(config: RunSettings, key: str | None = None) -> Path:
     """The run's folder; pass its `key` if already computed (the key reads the run's data files).
     Its figure and name are each one folder name (a config.json edited by hand could say '..')."""
     name = f"{safe_name(config.name, 'run name')}-{(key or run_key(config))[:12]}"
@@ -210,7 +210,7 @@ class RunState:
     meta_status: str | None = None
     error: str | None = None
     problems: tuple[str, ...] = ()
-    config: RunConfig | None = None
+    config: RunSettings | None = None
     verified: bool = False  # a finished run whose meta.json digests match its curve (and policy)
 
     def describe(self) -> str:
@@ -238,7 +238,7 @@ def run_state(folder: Path) -> RunState:
                 parsed[name] = parse(path)
             except PARSE_ERRORS as exc:
                 problems.append(f"{name}: {exc}")
-    config: RunConfig | None = parsed.get(CONFIG_FILE)
+    config: RunSettings | None = parsed.get(CONFIG_FILE)
     meta = parsed.get(META_FILE, {})
     smoke = bool(config and config.smoke)
     status = meta.get("status")
@@ -266,7 +266,7 @@ def run_state(folder: Path) -> RunState:
     return RunState("missing", **common)
 
 
-def _finished_problems(folder: Path, meta: dict[str, Any], config: RunConfig | None,
+def _finished_problems(folder: Path, meta: dict[str, Any], config: RunSettings | None,
                        curve: list[dict[str, float | int]] | None) -> list[str]:
     """What keeps a run that meta.json calls complete from being a result: a missing config.json
     (its labels, smoke among them), a curve that falls short of the run's own steps (cut or edited),
@@ -326,7 +326,7 @@ def _check_zip(path: Path) -> None:
 
 
 _PARSERS: dict[str, Callable[[Path], Any]] = {  # each file a run writes, and how run_state checks that it parses
-    CONFIG_FILE: lambda p: RunConfig.from_dict(read_json(p)["config"]),
+    CONFIG_FILE: lambda p: RunSettings.from_dict(read_json(p)["config"]),
     META_FILE: _read_object,
     CURVE_FILE: read_curve,
     PROGRESS_FILE: _read_object,
@@ -458,7 +458,7 @@ def find_twin(folder: Path, key: str) -> Path | None:
     return None
 
 
-def copy_run(source: Path, folder: Path, config: RunConfig) -> None:
+def copy_run(source: Path, folder: Path, config: RunSettings) -> None:
     """Copy a finished twin's files into `folder` (whose lock the caller holds) as the run `config`.
 
     meta.json goes last: until it says complete the copy is not done, so a crash midway leaves a

@@ -9,7 +9,7 @@ from pathlib import Path
 from repro.files import CONFIG_FILE, read_json
 from repro.harness.cache import (FINISHED, canonical_json, key_ingredients, library_versions, run_dir, run_key,
                                  run_state)
-from repro.harness.spec import RunConfig
+from repro.settings import RunSettings
 
 
 def made_elsewhere(folder: Path) -> dict[str, tuple[str, str]]:
@@ -37,7 +37,7 @@ def environment_label(folder: Path) -> str | None:
     return f"{made} (here: {here})"
 
 
-def result_dir(config: RunConfig) -> Path:
+def result_dir(config: RunSettings) -> Path:
     """The folder a reader (plot, report, list, replay) takes for `config`: this environment's run
     folder if it exists, else a run of the same behaviour version, settings and data made with other
     library versions (a finished one first). Training uses run_dir: only it decides whether versions matter."""
@@ -68,7 +68,7 @@ def recorded_key(folder: Path) -> str | None:
     return key if isinstance(key, str) else None
 
 
-def result_key(config: RunConfig) -> str | None:
+def result_key(config: RunSettings) -> str | None:
     """The key of the run a reader takes for `config` (result_dir): its own key here, else the key the run
     made elsewhere recorded; what replay files name their runs by."""
     folder = result_dir(config)

@@ -28,7 +28,8 @@ from repro import paths
 from repro.errors import TRAINING_STACK, ReproError
 from repro.files import META_FILE, read_curve, read_json
 from repro.harness.cache import FINISHED, library_versions, run_folders, run_state
-from repro.harness.spec import RunConfig, load_ppo_defaults
+from repro.settings import RunSettings
+from repro.harness.spec import load_ppo_defaults
 
 GOLDENS_FILE = paths.ROOT / "tests" / "goldens.json"
 REFERENCE_FILE = paths.ROOT / "tests" / "golden_reference.json"
@@ -108,7 +109,7 @@ def training(name: str, workdir: Path) -> dict[str, Any]:
 
     from repro.rl.train import train
 
-    config = RunConfig(figure="golden", name=name, steps=TRAINING_STEPS, seed=0, smoke=True,
+    config = RunSettings(figure="golden", name=name, steps=TRAINING_STEPS, seed=0, smoke=True,
                        checkpoint_every=10 * TRAINING_STEPS, ppo={**load_ppo_defaults(), **TRAINING_PPO},
                        **TRAININGS[name])
     folder = workdir / name

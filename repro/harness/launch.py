@@ -1,4 +1,4 @@
-"""Run many RunConfigs: skip cached ones, resume partial ones, show live progress, survive failures.
+"""Run many RunSettingss: skip cached ones, resume partial ones, show live progress, survive failures.
 
 Each run trains in a fresh process of its own (one torch thread; see worker_context) that holds the
 run's lock for its whole life and records the attempt in meta.json. One process per run means a run
@@ -33,7 +33,7 @@ from repro.harness.cache import (
     run_state,
 )
 from repro.harness.elsewhere import environment_label, result_dir
-from repro.harness.spec import RunConfig
+from repro.settings import RunSettings
 from repro.harness.worker import (
     RunRequest,
     forkserver_gone,
@@ -96,7 +96,7 @@ BACKENDS: dict[str, Callable[..., Backend]] = {"local": LocalBackend, "ray": _ra
 
 @dataclass
 class _Run:
-    config: RunConfig
+    config: RunSettings
     key: str
     folder: Path
     done_steps: int = 0
@@ -107,7 +107,7 @@ class _Run:
 
 
 def launch(
-    configs: list[RunConfig], jobs: int, force: bool = False, backend: str = "local",
+    configs: list[RunSettings], jobs: int, force: bool = False, backend: str = "local",
     out: TextIO = sys.stdout, resume_hint: str = "the same command", backend_options: dict[str, Any] | None = None,
     train: bool = True, retrain_elsewhere: bool = False,
 ) -> int:
@@ -238,7 +238,7 @@ def _take_twin(run: _Run, display: "_Display") -> bool:
     return True
 
 
-def _unique_runs(configs: list[RunConfig]) -> list[_Run]:
+def _unique_runs(configs: list[RunSettings]) -> list[_Run]:
     """One _Run per run folder (a derived figure and its source may both ask for the same run)."""
     seen: dict[Path, _Run] = {}
     for config in configs:

@@ -45,7 +45,7 @@ from repro.files import (
     read_json,
 )
 from repro.harness.cache import RunBusy, key_ingredients, run_lock, run_state
-from repro.harness.spec import RunConfig
+from repro.settings import RunSettings
 from repro.harness.worker import (
     LOG_FILE,
     RunRequest,
@@ -112,7 +112,7 @@ def _train_task(config_dict: dict[str, Any], folder_name: str, shipped: dict[str
     would restart from the checkpoint first shipped, while a rerun resumes from the last one.
     """
     init_worker(takes_ctrl_c=True)  # the stop from the driver arrives as a simulated SIGINT
-    config = RunConfig.from_dict(config_dict)
+    config = RunSettings.from_dict(config_dict)
     host = socket.gethostname()
     mine = key_ingredients(config)
     if mine != ingredients:
@@ -305,7 +305,7 @@ class RayBackend:
 
     def _drive(self, config_dict: dict[str, Any], run: Path, meta_base: dict[str, Any], force: bool) -> dict[str, Any]:
         """The driver's half of train_one: lock and check the real folder, ship, follow, write back."""
-        config = RunConfig.from_dict(config_dict)
+        config = RunSettings.from_dict(config_dict)
         outcome = {"name": config.name, "figure": config.figure, "folder": str(run)}
         try:
             with run_lock(run):

@@ -28,7 +28,7 @@ from repro.harness.cache import (
     run_folders,
     run_lock,
 )
-from repro.harness.spec import RunConfig
+from repro.settings import RunSettings
 
 LEGACY_COMMIT = "48e1fff1c80fe8da55e8ab786c1a1343821ceae8"
 LEGACY_CODE = "e7fb04dc67bbba213122c6d2adf1fd2833e15c0a26211ab55e189f7601ca454a"  # its seven modules' digest
@@ -56,7 +56,7 @@ def _file_now(legacy_name: str) -> bytes | None:
     return path.read_bytes() if path.is_file() else None
 
 
-def _legacy_data_digest(config: RunConfig, read: Any) -> str | None:
+def _legacy_data_digest(config: RunSettings, read: Any) -> str | None:
     """The old key's data digest: sha256 over (path, sha256 of bytes) of the run's robot table,
     gait, rewards.toml and URDF (if in the checkout), sorted by path; `read` gives a file's bytes by its path."""
     from repro.sim.robots import load_robot
@@ -80,7 +80,7 @@ def legacy_key_holds(folder: Path, record: dict[str, Any]) -> bool:
     and its data then parses to what the run reads now."""
     if "behaviour" in record or record.get("code") != LEGACY_CODE or record.get("versions") != library_versions():
         return False
-    config = RunConfig.from_dict(record["config"])
+    config = RunSettings.from_dict(record["config"])
     settings = {k: v for k, v in record["config"].items() if k not in LABELS}
     old_key = hashlib.sha256(canonical_json({"config": settings, "code": record["code"], "data": record["data"],
                                              "versions": record["versions"]}).encode()).hexdigest()
@@ -108,7 +108,7 @@ def rekey(dry_run: bool = False) -> list[tuple[Path, Path]]:
             continue
         if not isinstance(record, dict) or lock_holder(folder) is not None or not legacy_key_holds(folder, record):
             continue  # a run training now is left alone: rekey it once it has finished
-        config = RunConfig.from_dict(record["config"])
+        config = RunSettings.from_dict(record["config"])
         target = run_dir(config)
         if target.exists():
             continue  # already there (a twin re-keyed or retrained): leave this one stale

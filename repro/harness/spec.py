@@ -1,4 +1,4 @@
-"""Experiment specs (experiments/<figure>.toml) and their expansion into one RunConfig per run.
+"""Experiment specs (experiments/<figure>.toml) and their expansion into one RunSettings per run.
 
 A spec is validated completely before anything runs, so a typo in the 18th k_b value fails in a
 second, not after 17 minutes of training: every message names the file, the key, the bad value
@@ -8,7 +8,7 @@ and what is allowed. Specs, the PPO settings (repro/data/ppo.toml) and the profi
 
 import re
 from collections.abc import Callable
-from dataclasses import MISSING, asdict, dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Annotated, Any, Literal, get_args, get_origin
 
@@ -27,6 +27,7 @@ from repro import paths
 from repro.errors import ReproError
 from repro.files import MAX_TIMESTEPS, safe_name
 from repro.schema import Table, Text, Within, load_table, one_of
+from repro.settings import RunSettings
 from repro.sim.action import ACTION_ORIGINS, K_B_RANGE, OBSERVATIONS
 from repro.sim.action import METHODS as ACTION_METHODS
 from repro.tomlfile import closest, read_toml
@@ -446,7 +447,7 @@ class OnlineSpec(SpecFile):
     plot: PlotTable = PlotTable()
 
     def episode_steps(self) -> dict[str, int]:
-        """[episode] in control steps (RunConfig.online)."""
+        """[episode] in control steps (RunSettings.online)."""
         from repro.sim.robots import CONTROL_DT_S
 
         return {name: round(getattr(self.episode, key) / CONTROL_DT_S) for key, name in zip(EPISODE_KEYS, EPISODE_STEPS)}
@@ -495,56 +496,7 @@ class ProfilesFile(Table):
     literal: LiteralProfile = Field(description="the profile that is the paper as written")
 
 
-@dataclass(frozen=True)
-class RunConfig:
-    """Everything that decides one training run; its dict (minus figure and name) is the cache key.
-
-    `ppo` holds the fully merged settings (ppo.toml, then the spec's [ppo], its [variants.NAME],
-    then [smoke.ppo]), so a run folder's config.json alone says how the run was trained. `variant`
-    is a label like figure and name: what it changes is in `ppo`, so it is not part of the key.
-    """
-
-    figure: str
-    name: str
-    robot: str
-    gait: str
-    method: str
-    k_b: float
-    reward: str
-    steps: int
-    seed: int
-    ppo: dict[str, Any]
-    smoke: bool
-    checkpoint_every: int
-    variant: str = ""
-    action_origin: str = "range_middle"  # IML's a_fb = 0: Eq. (8)'s range middle, or the reset pose
-    profile: str = "literal"  # a label: the profile's settings are in the fields above
-    observation: str = "paper"  # Eq. (4), or Sec. VI's "onboard" (no linear velocity; roll and pitch)
-    k_b_joints: dict[str, float] = field(default_factory=dict)  # ratio per joint kind or name, over k_b
-    # an online run (kind "online", repro.rl.online): its episode in control steps, EPISODE_STEPS keys;
-    # empty for an episodic run with resets
-    online: dict[str, int] = field(default_factory=dict)
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "RunConfig":
-        """Inverse of to_dict; a dict with missing or extra fields raises ValueError (a stale file).
-        Fields added after the first runs take their defaults (`variant` "": folders written before
-        specs had [variants] lack it)."""
-        names = {f.name for f in fields(cls)}
-        defaults = {f.name: f.default_factory() if f.default_factory is not MISSING else f.default
-                    for f in fields(cls) if f.name in _LATER_FIELDS}
-        data = {**defaults, **data}
-        if set(data) != names:
-            raise ValueError(f"run config fields {sorted(data)} differ from {sorted(names)}")
-        return cls(**{**data, "k_b": float(data["k_b"]), "ppo": dict(data["ppo"]),
-                      "k_b_joints": dict(data["k_b_joints"]), "online": dict(data["online"])})
-
-
-_LATER_FIELDS = ("variant", "action_origin", "profile", "observation", "k_b_joints", "online")
-EPISODE_STEPS = tuple(key.replace("_s", "_steps") for key in EPISODE_KEYS)  # RunConfig.online's keys
+EPISODE_STEPS = tuple(key.replace("_s", "_steps") for key in EPISODE_KEYS)  # RunSettings.online's keys
 
 
 @dataclass(frozen=True)
@@ -621,7 +573,7 @@ class Spec:
     observation: str = "paper"
     k_b_joints: dict[str, float] | None = None  # curves: over every INL run's k_b
     tasks: tuple[Task, ...] = ()  # online: one run per task and seed
-    episode: dict[str, int] | None = None  # online: RunConfig.online
+    episode: dict[str, int] | None = None  # online: RunSettings.online
 
 
 def figure_names() -> list[str]:
@@ -768,8 +720,8 @@ def _check_full_steps(spec: Spec) -> None:
             raise ReproError(f"{where}: {short}")
 
 
-def expand(spec: Spec, smoke: bool = False, seeds: int | None = None) -> list[RunConfig]:
-    """The grid gaits x methods x k_b x variants x seeds as RunConfigs; derived specs give their sources' runs.
+def expand(spec: Spec, smoke: bool = False, seeds: int | None = None) -> list[RunSettings]:
+    """The grid gaits x methods x k_b x variants x seeds as RunSettingss; derived specs give their sources' runs.
 
     `seeds` overrides the spec's seed count (seeds 0..n-1). IML/IML-RO expand once per gait and
     seed with k_b recorded as 1.0, since their action is a = a_fb.
@@ -802,7 +754,7 @@ def expand(spec: Spec, smoke: bool = False, seeds: int | None = None) -> list[Ru
                     checkpoint_every = ppo["buffer_size"] if smoke else FULL_CHECKPOINT_EVERY
                     for seed in range(n_seeds):
                         runs.append(
-                            RunConfig(
+                            RunSettings(
                                 figure=spec.figure, name=run_name(method, k_b, gait, seed, smoke, variant.name),
                                 robot=robot, gait=gait, method=method, k_b=k_b, reward=variant.reward or reward,
                                 steps=steps, seed=seed, ppo=dict(ppo), smoke=smoke, checkpoint_every=checkpoint_every,
@@ -814,14 +766,14 @@ def expand(spec: Spec, smoke: bool = False, seeds: int | None = None) -> list[Ru
     return runs
 
 
-def _expand_online(spec: Spec, smoke: bool, seeds: int | None) -> list[RunConfig]:
+def _expand_online(spec: Spec, smoke: bool, seeds: int | None) -> list[RunSettings]:
     """One run per task and seed (run name METHOD_GAIT_TASK_sN); the task is a label, its settings are keyed."""
     assert spec.ppo is not None and spec.smoke is not None and spec.episode is not None
     steps, n_seeds, ppo = (spec.smoke.steps, spec.smoke.seeds, spec.smoke.ppo) if smoke else (spec.steps, spec.seeds, spec.ppo)
     learn = spec.episode["learn_steps"]
     method, gait = spec.methods[0], spec.gaits[0]
     return [
-        RunConfig(figure=spec.figure, name=f"{method}_{gait}_{task.name}_s{seed}{'_smoke' if smoke else ''}",
+        RunSettings(figure=spec.figure, name=f"{method}_{gait}_{task.name}_s{seed}{'_smoke' if smoke else ''}",
                   robot=spec.robot, gait=gait, method=method, k_b=task.k_b, reward=task.reward, steps=steps, seed=seed,
                   ppo=dict(ppo), smoke=smoke, checkpoint_every=learn if smoke else ONLINE_CHECKPOINT_EPISODES * learn,
                   variant=task.name, profile=(spec.profile or Profile(LITERAL, "", ACTION_ORIGINS[0], {})).name,

@@ -49,7 +49,7 @@ from repro.harness.cache import (
     run_lock,
     run_state,
 )
-from repro.harness.spec import RunConfig
+from repro.settings import RunSettings
 
 LOG_FILE = "worker.log"  # the run's stdout/stderr (library banners, warnings): kept off the live display
 # --force removes these first-to-last: once the policy and meta are gone the run is no longer done,
@@ -198,7 +198,7 @@ def train_request(request: RunRequest) -> dict[str, Any]:
 
 def train_one(config_dict: dict[str, Any], folder: str, meta_base: dict[str, Any], force: bool) -> dict[str, Any]:
     """Run one config under its lock; returns an outcome dict (never raises for a failed run)."""
-    config = RunConfig.from_dict(config_dict)
+    config = RunSettings.from_dict(config_dict)
     run = Path(folder)
     outcome = {"name": config.name, "figure": config.figure, "folder": folder}
     if _worker["interrupted"]:
@@ -249,7 +249,7 @@ def _clear(run: Path) -> None:
             path.unlink(missing_ok=True)
 
 
-def _attempt(config: RunConfig, run: Path, meta_base: dict, outcome: dict, resumed_from: int,
+def _attempt(config: RunSettings, run: Path, meta_base: dict, outcome: dict, resumed_from: int,
              rolled_back: list[str]) -> dict[str, Any]:
     """Train with meta.json saying running, then complete / failed / interrupted; what roll_back
     undid before this attempt is recorded in meta.json and leads every message."""

@@ -37,7 +37,7 @@ def policy_path(source: Path) -> Path:
 
 
 def _run_settings(policy: Path) -> dict[str, Any]:
-    """The RunConfig in the config.json beside a run folder's policy.zip; empty for a loose .zip."""
+    """The RunSettings in the config.json beside a run folder's policy.zip; empty for a loose .zip."""
     config_path = policy.with_name("config.json")
     if not config_path.is_file():
         return {}

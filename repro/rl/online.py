@@ -63,7 +63,7 @@ def make_online_env(config: Any) -> DummyVecEnv:
 
 
 def train_online(config: Any, run_dir: Path) -> str:
-    """Train `config` (an online RunConfig) into `run_dir`, resuming if possible; returns how it started."""
+    """Train `config` (an online RunSettings) into `run_dir`, resuming if possible; returns how it started."""
     torch.set_num_threads(1)
     torch.distributions.Distribution.set_default_validate_args(False)  # as repro.rl.train does
     run_dir.mkdir(parents=True, exist_ok=True)

@@ -31,7 +31,7 @@ def run_settings(gait: str, policy: Path | None) -> dict[str, Any]:
     except json.JSONDecodeError as exc:
         raise ReproError(f"{config_path}: not valid JSON: {exc}") from None
     config = stored.get("config") if isinstance(stored, dict) else None
-    if not isinstance(config, dict):  # a run folder's config.json holds its RunConfig under "config"
+    if not isinstance(config, dict):  # a run folder's config.json holds its RunSettings under "config"
         raise ReproError(f"{config_path}: key 'config' is missing or not a table: not a run folder's config.json "
                          "(move the policy.zip away from it to replay it as INL, k_b 0.5)")
     if config.get("gait", gait) != gait:

@@ -23,7 +23,7 @@ from repro.sim.robots import CONTROL_DT_S
 
 @dataclass(frozen=True)
 class Schedule:
-    """One online episode in control steps (RunConfig.online; the spec states them in seconds)."""
+    """One online episode in control steps (RunSettings.online; the spec states them in seconds)."""
 
     learn_steps: int
     update_steps: int
