@@ -94,12 +94,13 @@ def behaviour(fail: bool) -> Callable[[RunSettings], dict[str, float]]:
 
 
 def write_replays(figure: str, measures: Callable[[RunSettings], dict[str, float]], profile: str | None = None,
-                  skip: Callable[[RunSettings], bool] = lambda c: False) -> None:
+                  skip: Callable[[RunSettings], bool] = lambda c: False,
+                  fell: Callable[[RunSettings], bool] = lambda c: False) -> None:
     """results/replays/<figure>_v2.csv as `repro replay FIG --behaviour` writes it, with made-up measures."""
     spec = load_spec(figure, profile)
     configs = [c for c in expand(spec) if not skip(c)]
     rows = [{"curve": replay.curve_name(c), "run": c.name, "seed": c.seed, "actions": actions, "start": start,
-             "fell": False, "return": 1.0, **measures(c)}
+             "fell": fell(c), "return": 1.0, **measures(c)}
             for c in configs for actions in ("deterministic", "noise") for start in range(2)]
     sources = {c.name: {"key": run_key(c), "git_commit": "0123456789"} for c in configs}
     replay.write_behaviour(spec, False, rows, sources, 2, 0.05)
@@ -187,6 +188,36 @@ def test_a_check_whose_interval_straddles_its_bound_is_undecided_with_the_seeds_
     assert gap.seeds is not None and 3 < gap.seeds <= 100
     assert result.reward == UNDECIDED and result.behaviour == UNDECIDED  # no replays: nothing to judge them by
     assert "no replay of fig5" in next(c.note for c in result.checks if c.part == "behaviour")
+
+
+def test_an_episode_that_fell_is_no_step_whatever_its_feet_did_while_falling() -> None:
+    """IML-RO's replays fall in 7 steps with each foot in the air 40% of them: the stepping check
+    ("with RO it learns the stepping motion") fails on them; the same measures without the falls hold."""
+    def falling(c: RunSettings) -> dict[str, float]:
+        return {**behaviour(False)(c), **({"length": 7.0} if c.method == "IML-RO" else {})}
+
+    for figure in ("fig5", "fig6"):
+        write_curves(figure, stepping(False))
+    for fell, expected in ((lambda c: c.method == "IML-RO", FAILS), (lambda c: False, HOLDS)):
+        for figure in ("fig5", "fig6"):
+            write_replays(figure, falling, fell=fell)
+        result = verdicts.judge_claim(load_claims().claims[1], verdicts.Loader())
+        (steps,) = [c for c in result.checks if c.what == "fig5 IML-RO: min_foot_air_pct"]
+        assert (steps.estimate, steps.outcome) == ((0.0, FAILS) if expected == FAILS else (40.0, HOLDS))
+
+
+def test_steps_to_a_threshold_are_undecided_when_neither_curve_rises() -> None:
+    """INL and INL-RO both end below their first logged reward (they learn to fall): the "almost the
+    same" steps check has no threshold to reach, so it cannot hold at 0 steps apart."""
+    def sinking(c: RunSettings) -> list[float]:
+        return ramp(rows(c), -300 if c.method.startswith("INL") else 900, 3, start=-20, seed=c.seed)
+
+    for figure in ("fig5", "fig6"):
+        write_curves(figure, sinking)
+    result = verdicts.judge_claim(load_claims().claims[0], verdicts.Loader())
+    (steps,) = [c for c in result.checks if c.what.startswith("fig5: INL-RO - INL, steps")]
+    assert steps.outcome == UNDECIDED and steps.estimate is None
+    assert "neither curve rises above its first logged reward" in steps.note
 
 
 def test_gait_claims_judge_the_adapted_biped_by_its_motions() -> None:

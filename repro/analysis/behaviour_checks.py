@@ -100,6 +100,13 @@ def _groups_named(runs: FigureRuns, name: str) -> list[Group]:
     return [g for g in runs.groups if g.label == name or (runs.curve_by == "gait" and motion(g) == name)]
 
 
+def episode_value(row: dict[str, str], check: BehaviourCheck) -> float:
+    """One replayed episode's measure, or the check's `fallen_counts_as` if the episode ended in a fall."""
+    if check.fallen_counts_as is not None and row.get("fell") == "True":
+        return check.fallen_counts_as
+    return float(row[check.measure])
+
+
 def curves_beyond_bound(check: BehaviourCheck, figure: str, runs: FigureRuns, replays: Replays | None,
                         claims: ClaimsFile) -> list[CheckResult]:
     """Each named curve's seed mean of the measure (a seed: the mean of its replayed episodes) against
@@ -121,7 +128,7 @@ def curves_beyond_bound(check: BehaviourCheck, figure: str, runs: FigureRuns, re
             if rows and check.measure not in rows[0]:
                 lacking = True
             elif rows and all(r[check.measure] != "" for r in rows):
-                values.append(float(np.mean([float(r[check.measure]) for r in rows])))
+                values.append(float(np.mean([episode_value(r, check) for r in rows])))
         sources = "; ".join(dict.fromkeys(replays.source_of[c.name] for c in group.configs
                                           if c.name in replays.source_of)) or "no replay of these runs"
         if lacking:

@@ -80,6 +80,9 @@ class BehaviourCheck(Table):
     measure: str | None = None
     side: Side | None = None
     bound: float | None = None
+    fallen_counts_as: float | None = Field(
+        None, description="the measure of an episode that ended in a fall counts as this value (a robot on the "
+        "ground does not step, however its feet moved while falling); unset: as measured")
     narrow: Names | None = None
     wide: Names | None = None
     degree: Degree | None = None

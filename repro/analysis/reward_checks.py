@@ -88,6 +88,11 @@ def compare_pairs(check: RewardCheck, figure: str, data: dict[str, Curve], claim
                                  s.sensitivity, figure))
             continue
         a, b = data[a_label], data[b_label]
+        if check.quantity == "steps" and not (rises(a) or rises(b)):
+            out.append(undecided(PART, f"{what}, steps to a threshold", check.words,
+                                 "neither curve rises above its first logged reward: no threshold to reach",
+                                 s.sensitivity, figure))
+            continue
         va, vb, ca, cb, name = _values(check.quantity, a, b, s.threshold_fraction)
         contrast = Contrast((va, vb), (1.0, -1.0), may_be_higher=ca > 0, may_be_lower=cb > 0)
         ref = float(vb.mean())
@@ -106,6 +111,10 @@ def gain_is_larger(check: RewardCheck, data: dict[str, dict[str, Curve]], claims
     what = f"gain in steps (b - a) / b of {b_label} over {a_label}: {first} - {second}"
     if any(f not in data or a_label not in data[f] or b_label not in data[f] for f in (first, second)):
         return [undecided(PART, what, check.words, "a figure lacks a curve", s.sensitivity)]
+    flat = [f for f in (first, second) if not (rises(data[f][a_label]) or rises(data[f][b_label]))]
+    if flat:
+        return [undecided(PART, what, check.words, f"in {', '.join(flat)} neither curve rises above its first "
+                          "logged reward: no threshold to reach", s.sensitivity)]
     groups, weights, higher, lower = [], [], False, False
     for figure, sign in ((first, 1.0), (second, -1.0)):
         a, b = data[figure][a_label], data[figure][b_label]
