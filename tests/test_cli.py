@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 from helpers import SPEC, start_and_wait_for_a_checkpoint
 
-from repro.analysis.plots import load_curves
+from repro.analysis.results import load_curves
 from repro.harness.cache import run_dir, run_state
 from repro.settings import RunSettings
 from repro.harness.spec import expand, load_spec

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from repro.analysis import plots
+from repro.analysis import curve_plot, results
 from repro.harness.cache import library_versions, run_dir
 from repro.harness.elsewhere import environment_label, made_elsewhere, result_dir
 from repro.harness.spec import expand, load_spec
@@ -80,9 +80,9 @@ def test_the_figure_footnote_names_the_environment_that_made_the_runs(fig7_elsew
                                                                       monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("REPRO_RESULTS", str(fig7_elsewhere))
     spec = load_spec("fig7")
-    runs = plots.load_curves(spec, smoke=False)
+    runs = results.load_curves(spec, smoke=False)
     assert runs.complete and len(runs.made_with) == 1
-    texts = [text.get_text() for text in plots.curves_figure(spec, runs).texts]
+    texts = [text.get_text() for text in curve_plot.curves_figure(spec, runs).texts]
     assert any(f"runs made with other library versions: {runs.made_with[0]}" in text for text in texts), texts
 
 

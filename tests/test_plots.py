@@ -14,7 +14,7 @@ import pytest
 from helpers import CURVE_HEADER, ramp, rows, write_range, write_run
 
 from repro import paths
-from repro.analysis import adaptation, plots
+from repro.analysis import adaptation, curve_plot, figure_parts, plots, range_plot, results
 from repro.files import (
     CURVE_FILE,
     POLICY_FILE,
@@ -71,18 +71,18 @@ def test_fig7_with_a_missing_run_a_nan_row_and_a_corrupt_curve(capsys: pytest.Ca
     assert "INL_kb1.5_biped_stepping_s2 (missing)" in out
     assert "INL_kb1.2_biped_stepping_s0 (corrupt (curve.csv: line 2 has 3 fields" in out
 
-    runs = plots.load_curves(spec, smoke=False)
+    runs = results.load_curves(spec, smoke=False)
     by_label = {g.label: g for g in runs.groups}
     assert [len(by_label[f"k_b = {k:g}"].seeds) for k in spec.k_b] == [3, 3, 3, 3, 2, 2]
     nan_seed = next(s for s in by_label["k_b = 0.5"].seeds if s.seed == 1)
     assert len(nan_seed.timesteps) == rows(nan_run) - 1 and 4 * 20480 not in nan_seed.timesteps
-    grid, mean, band = plots.mean_curve(by_label["k_b = 0.5"], runs.window)
+    grid, mean, band = curve_plot.mean_curve(by_label["k_b = 0.5"], runs.window)
     assert np.isfinite(mean).all() and band is not None and (band[0] <= mean + 1e-9).all()
     assert grid[0] == 20480 and grid[-1] == rows(nan_run) * 20480
-    text = _texts(plots.curves_figure(spec, runs))
+    text = _texts(curve_plot.curves_figure(spec, runs))
     assert "k_b = 1.5 (2 seeds)" in text and "k_b = 0.1 (3 seeds)" in text
     assert "not plotted (2 runs)" in text and "full runs" in text and "0123456789" in text
-    ylabel = plots.curves_figure(spec, runs).axes[0].get_ylabel()
+    ylabel = curve_plot.curves_figure(spec, runs).axes[0].get_ylabel()
     assert "trailing mean of 5 logged iterations = 102,400 steps" in ylabel
 
 
@@ -98,8 +98,8 @@ def test_an_episode_length_panel_under_the_reward_shows_the_seed_mean_length(tmp
     assert [c.seed for c in configs] == [0, 1]
     for config in configs:
         write_run(config, [1.0, 2.0, 3.0], [100.0 + 200 * config.seed + 10 * i for i in range(3)])
-    runs = plots.load_curves(spec, smoke=True)
-    fig = plots.curves_figure(spec, runs)
+    runs = results.load_curves(spec, smoke=True)
+    fig = curve_plot.curves_figure(spec, runs)
     reward_ax, length_ax = fig.axes
     assert reward_ax.get_ylabel().startswith("reward per episode")
     assert length_ax.get_ylabel().startswith("episode length (steps), mean over seeds")
@@ -121,8 +121,8 @@ def test_seed_mean_of_seeds_logged_on_different_steps() -> None:
     lines = (run_dir(configs[0]) / CURVE_FILE).read_text().splitlines()
     del lines[10]
     atomic_write_text(run_dir(configs[0]) / CURVE_FILE, "\n".join(lines) + "\n")
-    group = next(g for g in plots.load_curves(spec, smoke=False).groups if g.label == "k_b = 1")
-    grid, mean, band = plots.mean_curve(group, window=1)
+    group = next(g for g in results.load_curves(spec, smoke=False).groups if g.label == "k_b = 1")
+    grid, mean, band = curve_plot.mean_curve(group, window=1)
     expected = 1000.0 * (grid / 20480 - 1) / (n - 1)  # the same straight line for every seed
     assert mean == pytest.approx(expected)
     assert band[0] == pytest.approx(expected) and band[1] == pytest.approx(expected)
@@ -130,8 +130,8 @@ def test_seed_mean_of_seeds_logged_on_different_steps() -> None:
 
 def test_a_long_title_is_wrapped_inside_the_figure() -> None:
     spec = load_spec(str(ROOT / "experiments" / "studies" / "confirm_narrow_biped_stepping_no_yaw.toml"))
-    assert len(spec.title) > plots.TITLE_WIDTH
-    fig = plots.curves_figure(spec, plots.load_curves(spec, smoke=False))
+    assert len(spec.title) > figure_parts.TITLE_WIDTH
+    fig = curve_plot.curves_figure(spec, results.load_curves(spec, smoke=False))
     renderer = fig.canvas.get_renderer()
     title = fig.axes[0].title
     box = title.get_window_extent(renderer)
@@ -146,8 +146,8 @@ def test_one_smoke_seed_is_labelled_shortened_and_has_no_ci(capsys: pytest.Captu
     assert [p.name for p in written] == ["fig5_smoke.png", "fig5_smoke.pdf"]
     assert png_size(written[0]) == (900, 560)
     assert not (paths.figures_dir() / "fig5.png").exists()
-    runs = plots.load_curves(spec, smoke=True)
-    fig = plots.curves_figure(spec, runs)
+    runs = results.load_curves(spec, smoke=True)
+    fig = curve_plot.curves_figure(spec, runs)
     text = _texts(fig)
     assert "INL (1 seed, no CI)" in text and "IML-RO (1 seed, no CI)" in text
     assert "SHORTENED (smoke) RUN" in fig.axes[0].get_title()
@@ -186,7 +186,7 @@ def test_no_runs_at_all_still_draws_a_figure_saying_so(capsys: pytest.CaptureFix
     spec = load_spec("fig8")
     written = plots.plot_figure(spec, smoke=False)
     assert png_size(written[0]) == (900, 560)
-    fig = plots.curves_figure(spec, plots.load_curves(spec, smoke=False))
+    fig = curve_plot.curves_figure(spec, results.load_curves(spec, smoke=False))
     assert any(t.get_text() == "no complete runs yet" for t in fig.axes[0].texts)
     out = capsys.readouterr().out
     assert "fig8: 15 run(s) not plotted" in out and "INL_kb0.5_biped_hop_s2 (missing)" in out
@@ -234,11 +234,11 @@ def test_fig12_bars_missing_infeasible_stale_and_corrupt(capsys: pytest.CaptureF
     assert "INL_kb0.5_a1_trot_s0 (stale range" in out
     assert "INL_kb0.5_a1_pace_s1 (corrupt range.csv" in out
 
-    data = plots.load_ranges(spec, smoke=False)
+    data = results.load_ranges(spec, smoke=False)
     assert len(data.ranges) == 2 * (len(configs) - 3)
     walk = [r for r in data.ranges if r.gait == "biped_walk" and r.knob == "amplitude"]
     assert [(r.low, r.high) for r in walk] == [(0.3, 3.0)] * 3
-    fig = plots.ranges_figure(spec, data)
+    fig = range_plot.ranges_figure(spec, data)
     assert [ax.get_xscale() for ax in fig.axes] == ["log", "log"]
     assert any(line.get_xdata()[0] == 1.0 for line in fig.axes[0].lines)  # factor 1 marked
     texts = [t.get_text() for ax in fig.axes for t in ax.texts]
@@ -252,10 +252,10 @@ def test_fig12_gives_each_robot_its_own_bar_colour() -> None:
     """A robot added as data (narrow_biped) must not be drawn in another robot's colour."""
     gaits = ("biped_walk", "narrow_biped_walk", "a1_trot", "biped_hop")
     robots = {"biped_walk": "biped", "narrow_biped_walk": "narrow_biped", "a1_trot": "a1", "biped_hop": "biped"}
-    ranges = tuple(plots.Range(g, robots[g], knob, 0, 0.5, 2.0) for g in gaits for knob in adaptation.KNOBS)
-    data = plots.FigureRanges(figure="fig12", smoke=False, gaits=gaits, ranges=ranges, missing=(), commits=("abc",),
+    ranges = tuple(results.Range(g, robots[g], knob, 0, 0.5, 2.0) for g in gaits for knob in adaptation.KNOBS)
+    data = results.FigureRanges(figure="fig12", smoke=False, gaits=gaits, ranges=ranges, missing=(), commits=("abc",),
                               steps={"biped": 1, "narrow_biped": 1, "a1": 1})
-    fig = plots.ranges_figure(load_spec("fig12"), data)
+    fig = range_plot.ranges_figure(load_spec("fig12"), data)
     rows = list(reversed(gaits))
     for ax in fig.axes:
         colour = {rows[round(p.get_y() + p.get_height() / 2)]: p.get_facecolor() for p in ax.patches}
@@ -319,4 +319,4 @@ def test_snapshots_pass_over_a_complete_seed_without_its_policy(monkeypatch: pyt
     (0.5, 0.9, False), (1.0, 1.0, False), (float("nan"), float("nan"), False), (0.0, 2.0, False),
 ])
 def test_one_feasibility_rule_for_the_figure_and_the_report(low: float, high: float, feasible: bool) -> None:
-    assert plots.Range("biped_walk", "biped", "period", 0, low, high).feasible is feasible
+    assert results.Range("biped_walk", "biped", "period", 0, low, high).feasible is feasible

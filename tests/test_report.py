@@ -15,7 +15,7 @@ from repro import paths
 from repro.analysis import replay, report, reward_checks, verdicts
 from repro.analysis.claims import load_claims
 from repro.analysis.judge import FAILS, HOLDS, NOT_REPRODUCED, REPRODUCED, UNDECIDED
-from repro.analysis.plots import SeedCurve
+from repro.analysis.results import SeedCurve
 from repro.harness.cache import run_key
 from repro.settings import RunSettings
 from repro.harness.spec import LITERAL, expand, load_spec

@@ -1,93 +1,23 @@
 """Behaviour checks of the claims file on replays (results/replays/), and Fig. 12's adaptation ranges.
 
-A figure's replays come from results/replays/<figure>_v2.csv where `repro replay FIG --behaviour` wrote
-it (several episodes per policy from varied starts, deterministic and with the policy's own noise;
-the checks use the deterministic ones), else from the single-episode <figure>.csv (one deterministic
-episode from the fixed start, distance along x). Figures whose policies are not committed keep only
-that older file. A row counts only if the replay's .json names the run with the key it has now.
+A figure's replays (read by repro.analysis.results.load_replays) come from results/replays/<figure>_v2.csv
+where `repro replay FIG --behaviour` wrote it (several episodes per policy from varied starts,
+deterministic and with the policy's own noise; the checks use the deterministic ones), else from the
+single-episode <figure>.csv (one deterministic episode from the fixed start, distance along x).
+Figures whose policies are not committed have only the single-episode file. A row counts only if the
+replay's .json names the run with the key it has.
 """
-
-import csv
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from repro import paths
 from repro.analysis import adaptation
 from repro.analysis.claims import REPLAY_ONLY, BehaviourCheck, ClaimsFile
 from repro.analysis.judge import Bound, CheckResult, Contrast, judged, number_text, undecided
 from repro.analysis.measures import MEASURES
-from repro.analysis.plots import FigureRanges, FigureRuns, Group
-from repro.files import POLICY_FILE, read_json
-from repro.harness.elsewhere import result_dir, result_key
+from repro.analysis.results import FigureRanges, FigureRuns, Group, Replays, load_replays
 from repro.sim.robots import load_robot
 
 PART = "behaviour"
-V2, V1 = "_v2", ""
-DETERMINISTIC = "deterministic"
-
-
-@dataclass(frozen=True)
-class Replays:
-    """One figure's replayed episodes by run name (deterministic ones only) and the file each run's came from."""
-
-    figure: str
-    episodes: dict[str, list[dict[str, str]]]
-    source_of: dict[str, str]  # run name -> the file and what its episodes are
-    feedforward: dict[str, list[dict[str, str]]]  # by gait curve name ("<gait> feedforward alone")
-    stale: tuple[str, ...] = ()
-
-
-def replay_file(figure: str, version: str) -> Path:
-    return paths.results_dir() / "replays" / f"{figure}{version}.csv"
-
-
-def _describe(path: Path, version: str, kept: bool) -> str:
-    if version == V2:
-        return f"{path.name} (several episodes per policy from varied starts)"
-    return f"{path.name} (1 episode per policy from the fixed start, distance along x, foot lift the median over feet" + \
-        ("" if kept else "; the policies are not committed, so this older replay is all there is") + ")"
-
-
-def load_replays(figure: str, runs: FigureRuns) -> Replays | None:
-    """Each run's episodes from the first replay file that holds it with the key it has now: the figure's
-    own multi-episode file, then its literal figure's (a profile shares runs with it by key), then the
-    older single-episode files in the same order."""
-    configs = {c.name: c for g in runs.groups for c in g.configs}
-    kept = all((result_dir(c) / POLICY_FILE).is_file() for c in configs.values())
-    literal = figure.split("_")[0]
-    episodes: dict[str, list[dict[str, str]]] = {}
-    source_of: dict[str, str] = {}
-    feedforward: dict[str, list[dict[str, str]]] = {}
-    stale: list[str] = []
-    found = False
-    for version in (V2, V1):
-        for name in dict.fromkeys((figure, literal)):
-            path = replay_file(name, version)
-            if not path.is_file() or not path.with_suffix(".json").is_file():
-                continue
-            found = True
-            recorded = read_json(path.with_suffix(".json")).get("runs", {})
-            rows = [r for r in csv.DictReader(path.open(newline="", encoding="utf-8"))
-                    if r.get("actions", DETERMINISTIC) == DETERMINISTIC]
-            mine: dict[str, list[dict[str, str]]] = {}
-            alone: dict[str, list[dict[str, str]]] = {}
-            for row in rows:
-                if row["run"] == "feedforward alone":
-                    alone.setdefault(row["curve"], []).append(row)
-                elif row["run"] in configs and row["run"] not in episodes:
-                    if recorded.get(row["run"], {}).get("key") == result_key(configs[row["run"]]):
-                        mine.setdefault(row["run"], []).append(row)
-                    else:
-                        stale.append(row["run"])
-            for run, run_rows in mine.items():
-                episodes[run], source_of[run] = run_rows, _describe(path, version, kept)
-            feedforward = feedforward or alone  # from the first file that has them
-    if not found:
-        return None
-    stale = [run for run in stale if run not in episodes]
-    return Replays(figure, episodes, source_of, feedforward, tuple(dict.fromkeys(stale)))
 
 
 def motion(group: Group) -> str:

@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 
 from repro import paths
+from repro.analysis.figure_parts import DPI
 from repro.analysis.intervals import performance_profile
-from repro.analysis.plots import DPI, FigureRuns
+from repro.analysis.results import FigureRuns
 from repro.analysis.reward_checks import Curve
 from repro.files import atomic_write_bytes
 

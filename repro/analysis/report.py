@@ -15,7 +15,7 @@ from repro import paths
 from repro.analysis import behaviour_checks, intervals, profile_plot, reward_checks
 from repro.analysis.claims import ClaimsFile, load_claims
 from repro.analysis.judge import MARKS, UNDECIDED, CheckResult
-from repro.analysis.plots import ONLINE_OUTCOMES, FigureRuns, load_curves, load_online, online_outcome
+from repro.analysis.results import ONLINE_OUTCOMES, FigureRuns, load_curves, load_online, online_outcome
 from repro.analysis.verdicts import ClaimResult, Loader, judge_claim, shared_runs
 from repro.errors import ReproError
 from repro.files import atomic_write_text

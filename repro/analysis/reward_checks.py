@@ -8,7 +8,7 @@ import numpy as np
 from repro.analysis import stats
 from repro.analysis.claims import ClaimsFile, RewardCheck
 from repro.analysis.judge import Bound, CheckResult, Contrast, judged, undecided
-from repro.analysis.plots import FigureRuns, Group, SeedCurve
+from repro.analysis.results import FigureRuns, Group, SeedCurve
 from repro.sim.robots import load_robot
 
 PART = "reward"

@@ -8,13 +8,12 @@ from repro.analysis import behaviour_checks, judge, reward_checks
 from repro.analysis.claims import Claim, ClaimsFile, load_claims
 from repro.analysis.judge import FAILS, NOT_REPRODUCED, CheckResult
 from repro.analysis.replay import curve_name
-from repro.analysis.plots import FigureRanges, FigureRuns, load_curves, load_ranges
+from repro.analysis.results import FigureData, FigureRanges, FigureRuns, load_figure, load_replays
 from repro.harness.cache import run_key
 from repro.harness.spec import LITERAL, expand, load_spec
 
 NOT_YET_RUN, SMOKE_ONLY = "not yet run", "smoke only"
 PROVISIONALLY = "provisionally "
-Data = FigureRuns | FigureRanges
 
 
 @dataclass
@@ -40,17 +39,17 @@ class Loader:
     """Figures loaded once per report, keyed (figure, smoke, profile)."""
 
     def __init__(self) -> None:
-        self.cache: dict[tuple[str, bool, str], Data] = {}
+        self.cache: dict[tuple[str, bool, str], FigureData] = {}
 
-    def __call__(self, figure: str, smoke: bool, profile: str) -> Data:
+    def __call__(self, figure: str, smoke: bool, profile: str) -> FigureData:
         key = (figure, smoke, profile)
         if key not in self.cache:
-            spec = load_spec(figure, profile)
-            self.cache[key] = load_ranges(spec, smoke) if spec.kind == "adaptation" else load_curves(spec, smoke)
+            self.cache[key] = load_figure(load_spec(figure, profile), smoke)
         return self.cache[key]
 
 
-def checks_of(claim: Claim, data: dict[str, Data], claims: ClaimsFile, behaviour: bool = True) -> list[CheckResult]:
+def checks_of(claim: Claim, data: dict[str, FigureData], claims: ClaimsFile,
+              behaviour: bool = True) -> list[CheckResult]:
     """Every check of a claim on the figures' data (keyed by the claim file's figure names)."""
     s = claims.settings
     numbers = {f: reward_checks.curves(d, s.early_fraction) for f, d in data.items() if isinstance(d, FigureRuns)}
@@ -71,7 +70,7 @@ def checks_of(claim: Claim, data: dict[str, Data], claims: ClaimsFile, behaviour
             if check.kind == "ranges":
                 out += behaviour_checks.ranges_feasible_and_narrower(check, d, claims)
             elif behaviour:
-                out += behaviour_checks.curves_beyond_bound(check, d.figure, d, behaviour_checks.load_replays(d.figure, d),
+                out += behaviour_checks.curves_beyond_bound(check, d.figure, d, load_replays(d.figure, d),
                                                             claims)
     return out
 
@@ -91,14 +90,14 @@ def _finish(result: ClaimResult, checks: list[CheckResult], factors: list[float]
     return result
 
 
-def _final_failures(checks: list[CheckResult], full: dict[str, Data]) -> list[CheckResult]:
+def _final_failures(checks: list[CheckResult], full: dict[str, FigureData]) -> list[CheckResult]:
     """Failing checks no missing run can change: on a figure whose runs are all complete, or a count over
     measured seeds (Fig. 12: a measured seed without a range stays without one)."""
     complete = {d.figure for d in full.values() if d.complete}
     return [c for c in checks if c.outcome == FAILS and (c.figure in complete or c.bound is None)]
 
 
-def _where(checks: list[CheckResult], full: dict[str, Data]) -> str:
+def _where(checks: list[CheckResult], full: dict[str, FigureData]) -> str:
     """The complete figures, or the measured gaits of an incomplete one, that failing checks come from."""
     complete = {d.figure for d in full.values() if d.complete}
     parts: dict[str, set[str]] = {}
