@@ -3,63 +3,37 @@
 What is judged and by which margins is repro/data/claims.toml; the three-way rule is
 repro.analysis.judge; the checks are repro.analysis.reward_checks (training curves) and
 behaviour_checks (replays); repro.analysis.verdicts picks the evidence. This module writes what they
-decide, each claim beside its figures, and every number comes from the caches through the same
-loaders as the figures.
+decide, each claim beside its figures; every number comes from the caches through
+repro.analysis.results, the readers the figures use. `repro report FIG` prints one training spec's
+numbers instead, by its kind's summary (SUMMARIES).
 """
 
 import csv
 import io
-from dataclasses import replace
+from collections.abc import Callable
 
 from repro import paths
 from repro.analysis import behaviour_checks, intervals, profile_plot, reward_checks
 from repro.analysis.claims import ClaimsFile, load_claims
+from repro.analysis.curve_summary import curves_summary, figure_table, with_ci
 from repro.analysis.judge import MARKS, UNDECIDED, CheckResult
-from repro.analysis.results import ONLINE_OUTCOMES, FigureRuns, load_curves, load_online, online_outcome
+from repro.analysis.online_summary import online_section, online_summary
+from repro.analysis.results import FigureRuns
 from repro.analysis.verdicts import ClaimResult, Loader, judge_claim, shared_runs
 from repro.errors import ReproError
 from repro.files import atomic_write_text
 from repro.harness.cache import run_folders
-from repro.harness.spec import LITERAL, Spec, figure_names, load_profiles, load_spec
+from repro.harness.spec import LITERAL, Spec, load_profiles
 
 ByProfile = dict[str, list[ClaimResult]]
 
-
-def _num(x: float) -> str:
-    return f"{x:,.0f}" if abs(x) >= 100 else f"{x:.3g}"
+# spec kind -> its numbers for `repro report FIG`, which prints them and leaves REPORT.md alone
+SUMMARIES: dict[str, Callable[[Spec, bool], str]] = {"curves": curves_summary, "online": online_summary}
 
 
 def _cell(text: str) -> str:
     """A markdown table cell: a '|' in it (as in |a - b|) would end the cell."""
     return text.replace("|", "\\|")
-
-
-def _with_ci(value: float, ci: tuple[float, float] | None, how: str = "95% CI") -> str:
-    return f"{_num(value)} ({'1 seed, no CI' if ci is None else f'{how} [{_num(ci[0])}, {_num(ci[1])}]'})"
-
-
-# --- numbers of one curves figure ----------------------------------------------------------------
-
-def _figure_table(runs: FigureRuns, early_fraction: float) -> list[str]:
-    curves = reward_checks.curves(runs, early_fraction)
-    lines = [
-        f"### {runs.figure}{' (SHORTENED smoke runs)' if runs.smoke else ''}"
-        f"{'' if runs.complete else f' - incomplete ({len(runs.missing)} runs not done): provisional'}",
-        "",
-        f"Smoothing: trailing mean of {runs.window} logged iterations ({runs.window * runs.steps_per_row:,} steps); "
-        f"{runs.steps:,} steps per run. Means with t intervals; IQM with a stratified-bootstrap CI (rliable's).",
-        "",
-        f"| curve | seeds | final reward | final reward IQM | reward at {early_fraction:g} x steps | final episode length |",
-        "|---|---|---|---|---|---|",
-    ]
-    for label, c in curves.items():
-        if not len(c.final):
-            continue
-        final, early, length = (_with_ci(float(v.mean()), intervals.mean_interval(v)) for v in (c.final, c.early,
-                                                                                                c.final_len))
-        iqm = _with_ci(intervals.iqm(c.final), intervals.iqm_ci(c.final), "bootstrap")
-        lines.append(f"| {label} | {len(c.final)} | {final} | {iqm} | {early} | {length} |")
-    return lines + [""]
 
 
 def _improvements(result: ClaimResult, load: Loader) -> list[str]:
@@ -76,7 +50,7 @@ def _improvements(result: ClaimResult, load: Loader) -> list[str]:
                     x, y = curves[a].final, curves[b].final
                     p = intervals.probability_of_improvement(x, y)
                     rows.append(f"| {runs.figure} | P({a} > {b}) | "
-                                f"{_with_ci(p, intervals.probability_of_improvement_ci(x, y), 'bootstrap')} |")
+                                f"{with_ci(p, intervals.probability_of_improvement_ci(x, y), 'bootstrap')} |")
     if not rows:
         return []
     return ["| figure | probability of improvement (final reward) | value |", "|---|---|---|", *rows, ""]
@@ -162,8 +136,9 @@ def _undecided_section(by_profile: ByProfile, most: int) -> list[str]:
     return lines + [""]
 
 
-def _markdown(by_profile: ByProfile, figures: list[FigureRuns], load: Loader, online: list[str] = (),
+def _markdown(by_profile: ByProfile, figures: list[FigureRuns], load: Loader, sections: list[str] = (),
               made_with: list[str] = ()) -> str:
+    """REPORT.md: summary, rules, claims, each compared figure's numbers, then `sections` (lines)."""
     claims = load_claims()
     others = [p for p in by_profile if p != LITERAL]
     commits = sorted({c for rs in by_profile.values() for r in rs for c in r.commits})
@@ -225,12 +200,8 @@ def _markdown(by_profile: ByProfile, figures: list[FigureRuns], load: Loader, on
     if figures:
         out += ["## Numbers per figure", ""]
         for runs in figures:
-            out += _figure_table(runs, claims.settings.early_fraction) + behaviour_checks.behaviour_table(runs)
-    if online:
-        out += ["## Online learning without resets (paper Sec. VI.B)", "",
-                "Numbers only: the paper states no measure to judge them by; docs/findings.md holds the "
-                "criteria and the verdict.", ""]
-        out += [line for summary in online for line in (summary, "")]
+            out += figure_table(runs, claims.settings.early_fraction) + behaviour_checks.behaviour_table(runs)
+    out += sections
     return "\n".join(out).rstrip() + "\n"
 
 
@@ -256,62 +227,12 @@ def _csv(by_profile: ByProfile) -> str:
 
 
 def figure_summary(spec: Spec, smoke: bool = False) -> str:
-    """One curves spec's numbers as REPORT.md tabulates them, and every curve against the first
-    (difference of final rewards and of final episode lengths, Welch intervals over seeds): for
-    studies, which no claim judges. `repro report FIG` prints it and leaves REPORT.md alone."""
-    if spec.kind == "online":
-        return online_summary(spec, smoke)
-    if spec.kind != "curves":
-        raise ReproError(f"{spec.path}: kind '{spec.kind}'; `repro report FIG` summarises specs of kind 'curves' "
-                         "and 'online' (the ones that train); `repro report` alone judges the derived figures' claims")
-    runs = load_curves(spec, smoke)
-    lacking = [g.label for g in runs.groups if not g.seeds]
-    if len(lacking) == len(runs.groups):
-        return (f"### {spec.figure}{' (SHORTENED smoke runs)' if smoke else ''}: no complete run yet for "
-                f"{', '.join(lacking)} (`repro status`)")
-    runs = replace(runs, groups=tuple(g for g in runs.groups if g.seeds))  # the curves that have numbers
-    early = load_claims().settings.early_fraction
-    lines = _figure_table(runs, early)
-    curves = reward_checks.curves(runs, early)
-    first, *rest = curves
-    base = curves[first]
-    if rest:
-        lines += [f"| curve | final reward minus {first}'s | final episode length minus {first}'s |", "|---|---|---|"]
-        for label in rest:
-            g = curves[label]
-            diff = _with_ci(float(g.final.mean() - base.final.mean()), intervals.difference_interval(g.final, base.final))
-            longer = _with_ci(float(g.final_len.mean() - base.final_len.mean()),
-                              intervals.difference_interval(g.final_len, base.final_len))
-            lines.append(f"| {label} | {diff} | {longer} |")
-        lines.append("")
-    lines += [f"no complete run yet, left out: {label}" for label in lacking]
-    lines += [f"not done, left out: {name}" for name in runs.missing]
-    return "\n".join(lines).rstrip()
-
-
-def online_summary(spec: Spec, smoke: bool = False) -> str:
-    """An online spec's numbers (Fig. 16): per task, the seed means over the first and the last
-    stats.FINAL_FRACTION of the simulated time of the reward per episode, the mean yaw rate and the
-    forward distance per minute (95% CIs over seeds), and the falls of each seed."""
-    from repro.analysis.stats import FINAL_FRACTION
-
-    data = load_online(spec, smoke)
-    first_last = f"first -> last {FINAL_FRACTION:.0%} of the time"
-    lines = [f"### {spec.figure}{' (SHORTENED smoke runs)' if smoke else ''}"
-             f"{'' if data.complete else f' - incomplete ({len(data.missing)} runs not done): provisional'}", "",
-             f"{data.minutes:.1f} simulated minutes per run; each cell: {first_last}, seed mean [95% CI].", "",
-             "| task | seeds | falls per seed | reward per episode | " + " | ".join(
-                 f"{label} ({unit})" for _, label, unit, _ in ONLINE_OUTCOMES) + " |",
-             "|---|---|---|---|" + "---|" * len(ONLINE_OUTCOMES)]
-    for task in data.tasks:
-        if not task.seeds:
-            lines.append(f"| {task.name} | 0 | - | - |" + " - |" * len(ONLINE_OUTCOMES))
-            continue
-        cells = [online_outcome(task, field).text() for field in ("reward", *(f for f, *_ in ONLINE_OUTCOMES))]
-        falls = ", ".join(str(s.falls) for s in task.seeds)
-        lines.append(f"| {task.name} | {len(task.seeds)} | {falls} | " + " | ".join(cells) + " |")
-    lines += ["", *(f"not done, left out: {name}" for name in data.missing)]
-    return "\n".join(lines).rstrip()
+    """A training spec's numbers by its kind's summary: for studies, which no claim judges."""
+    if spec.kind not in SUMMARIES:
+        kinds = " and ".join(f"'{kind}'" for kind in SUMMARIES)
+        raise ReproError(f"{spec.path}: kind '{spec.kind}'; `repro report FIG` summarises specs of kind {kinds} "
+                         "(the ones that train); `repro report` alone judges the derived figures' claims")
+    return SUMMARIES[spec.kind](spec, smoke)
 
 
 def judged_profiles() -> list[str]:
@@ -341,10 +262,8 @@ def write_report() -> None:
     for runs in figures:
         if runs.figure.split("_")[0] in compared and len(runs.groups) > 1:
             profile_plot.write_profile(runs, reward_checks.curves(runs, claims.settings.early_fraction))
-    online = [online_summary(spec) for spec in map(load_spec, figure_names())
-              if spec.kind == "online" and run_folders(spec.figure)]
     made_with = sorted({label for data in load.cache.values() for label in getattr(data, "made_with", ())})
-    atomic_write_text(out_dir / "REPORT.md", _markdown(by_profile, figures, load, online, made_with))
+    atomic_write_text(out_dir / "REPORT.md", _markdown(by_profile, figures, load, online_section(), made_with))
     atomic_write_text(out_dir / "REPORT.csv", _csv(by_profile))
     for profile, rs in by_profile.items():
         for r in rs:
