@@ -6,10 +6,8 @@ intervals of repro.analysis.intervals instead, which cover honestly at 3 seeds. 
 curve's seeds independently (a stratified bootstrap, as rliable recommends), never pairing seed 0
 of one method with seed 0 of another, since their seeds share nothing but a number.
 
-The bootstrap is scipy.stats.bootstrap (method "percentile"). It draws the same resamples from the
-same seed as the hand-written bootstrap it replaced (each group in turn, resamples x seeds indices);
-its quantile arithmetic differs in the last bits, so interval ends moved by at most ~3e-13 of their
-size, far below any digit a report or figure shows.
+The bootstrap is scipy.stats.bootstrap (method "percentile", vectorized, one generator seeded by
+BOOTSTRAP_SEED).
 """
 
 from collections.abc import Callable, Sequence
