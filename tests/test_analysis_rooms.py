@@ -8,7 +8,8 @@ import ast
 import pytest
 
 from repro.analysis import plots, report, results
-from repro.harness.spec import KINDS
+from repro.errors import ReproError
+from repro.harness.spec import KINDS, load_spec
 from repro.paths import PACKAGE_DIR
 
 ANALYSIS = PACKAGE_DIR / "analysis"
@@ -105,3 +106,9 @@ def test_repro_report_fig_on_a_kind_without_numbers_says_which_kinds_have_them(r
     done = repro_main("report", "fig12")
     assert done.returncode == 2
     assert "kind 'adaptation'; `repro report FIG` summarises specs of kind 'curves' and 'online'" in done.stderr
+
+
+def test_reading_a_kind_without_results_names_the_kinds_with_them() -> None:
+    with pytest.raises(ReproError, match=r"fig10.toml: kind 'snapshots' has no results to read; kinds with results: "
+                                         r"curves, adaptation, online"):
+        results.load_figure(load_spec("fig10"), smoke=False)
