@@ -179,7 +179,7 @@ def test_bfloat16_gradient_error_is_far_below_the_minibatch_noise_ppo_already_ha
     config = dataclasses.replace(fig5, steps=buffer, ppo={
         **fig5.ppo, "buffer_size": buffer, "batch_size": 2048, "n_epochs": 1, "learning_rate": 1e-12})
     model = train_module.build_model(config, train_module.make_env(config), tmp_path / "tb")
-    _, callback = model._setup_learn(buffer)
+    _, callback = model.begin_learning(buffer)
     model.collect_rollouts(model.env, callback, model.rollout_buffer, model.n_steps)
     critic = {name for name, _ in model.policy.named_parameters() if "value" in name}
     directions: dict[str, list[tuple[torch.Tensor, torch.Tensor]]] = {}

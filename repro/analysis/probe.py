@@ -135,11 +135,11 @@ def probe(config: RunSettings) -> Probe:
     with tempfile.TemporaryDirectory() as tb_dir:
         env = make_env(config)
         model = build_model(config, env, Path(tb_dir))
-        model._setup_learn(config.steps, None)
+        model.begin_learning(config.steps)
         callback = _Nothing()
         callback.init_callback(model)
         model.collect_rollouts(model.env, callback, model.rollout_buffer, model.n_steps)
-        model._update_current_progress_remaining(model.num_timesteps, config.steps)  # as learn() does
+        model.advance_progress(config.steps)  # as learn() does
         rows: list[dict[str, Any]] = []
         model.policy.optimizer.register_step_post_hook(_step_recorder(model, rows))
         model.train()

@@ -20,7 +20,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -74,14 +73,14 @@ def train_online(config: Any, run_dir: Path) -> str:
         if model is None:
             model = build_model(config, vec, run_dir / "tb")
         model.tensorboard_log = str(run_dir / "tb")
-        total, callback = model._setup_learn(int(config.steps) - model.num_timesteps, None, reset_num_timesteps=False,
-                                             tb_log_name="ppo")  # a fresh run's first reset: stepping in place
+        total, callback = model.begin_learning(int(config.steps) - model.num_timesteps, reset_num_timesteps=False,
+                                               tb_log_name="ppo")  # resets a fresh run's robot: it starts stepping in place
         started, wall_before = time.monotonic(), float(rows[-1]["wall_s"]) if rows else 0.0
         last_ckpt = model.num_timesteps
         while model.num_timesteps < total:
             row_start, steps_before = time.monotonic(), model.num_timesteps
             model.collect_rollouts(vec, callback, model.rollout_buffer, model.n_steps)  # one episode, then its reset
-            model._update_current_progress_remaining(model.num_timesteps, total)
+            model.advance_progress(total)
             model.dump_logs(len(rows) + 1)  # the episode's return into tb/, as learn() logs it
             model.train()  # PPO on that episode, while (in simulated time) the robot walked on the feedforward
             check_finite(model)
@@ -147,8 +146,7 @@ def _resume(run_dir: Path, vec: DummyVecEnv, robot: OnlineEnv) -> tuple[Instruct
                          "`repro clean` and rerun it")
     model = InstructionPPO.load(run_dir / CKPT_DIR / state["model"], env=vec, device="cpu")
     world = World(**json.loads((run_dir / CKPT_DIR / state["world"]).read_text()))
-    model._last_obs = robot.restore(world)[None].astype(np.float32)
-    model._last_episode_starts = np.ones(1, dtype=bool)
+    model.start_from(robot.restore(world)[None])
     note = (f"resumed from checkpoint at {state['timesteps']} steps, the robot as it was there "
             f"({world.sim_steps * CONTROL_DT_S / 60.0:.2f} simulated minutes, {world.falls} falls)")
     if len(rows) > len(kept):

@@ -18,7 +18,6 @@ from typing import Any
 
 import numpy as np
 import torch
-from stable_baselines3 import PPO
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import ActorCriticPolicy
@@ -41,6 +40,7 @@ from repro.files import (
     prune_checkpoints,
     read_curve,
 )
+from repro.rl.sb3 import PPOInternals
 from repro.sim.env import InstructionEnv
 
 ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "silu": torch.nn.SiLU, "elu": torch.nn.ELU}
@@ -82,18 +82,16 @@ class InstructionPolicy(ActorCriticPolicy):
 
     def __init__(self, *args: Any, action_mean_scale: float = 1.0, **kwargs: Any) -> None:
         self.action_mean_scale = action_mean_scale
-        super().__init__(*args, **kwargs)
-
-    def _build(self, lr_schedule: Any) -> None:
-        super()._build(lr_schedule)
-        if self.action_mean_scale != 1.0:  # same parameters, so the optimizer built above still holds them
-            self.action_net = torch.nn.Sequential(self.action_net, Scale(self.action_mean_scale))
+        super().__init__(*args, **kwargs)  # builds the networks and the optimizer, and initialises the weights
+        if action_mean_scale != 1.0:  # no new parameters: the optimizer built above still holds them all
+            self.action_net = torch.nn.Sequential(self.action_net, Scale(action_mean_scale))
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
+        """SB3's hook for a policy's own arguments, which `policy.save` stores (a model's save keeps policy_kwargs)."""
         return {**super()._get_constructor_parameters(), "action_mean_scale": self.action_mean_scale}
 
 
-class InstructionPPO(PPO):
+class InstructionPPO(PPOInternals):
     """SB3's PPO with a rollout loop of our own: the same samples, less work per policy call.
 
     SB3's collect_rollouts builds a torch.distributions.Normal, runs the callbacks and copies the
@@ -102,8 +100,10 @@ class InstructionPPO(PPO):
     bit-identical: tests/test_train.py), envs are stepped in place and episodes tallied without
     Monitor. The update (`train`) is SB3's, written out so that ML-Agents' variants can be chosen
     (`ratio`, `value_loss`, `entropy`, `advantage_norm`: repro/data/ppo.toml); the buffer, GAE and
-    saving are SB3's.
+    saving are SB3's; the members of SB3's that this needs and SB3 keeps private, PPOInternals names.
     """
+
+    unsaved = ("episodes", "episode_returns", "episode_lengths")  # tallies of this process's envs, reset on resume
 
     def __init__(self, *args: Any, ratio: str = "joint", value_loss: str = "mse", entropy: str = "sum",
                  advantage_norm: str = "minibatch", matmul_precision: str = "float32", **kwargs: Any) -> None:
@@ -120,14 +120,10 @@ class InstructionPPO(PPO):
         The rollout stays float32: at its batch of n_envs, autocast costs more than it saves."""
         return torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.matmul_precision == "bfloat16")
 
-    def _excluded_save_params(self) -> list[str]:
-        """Episode tallies belong to this process's envs, which a resumed run resets."""
-        return [*super()._excluded_save_params(), "episodes", "episode_returns", "episode_lengths"]
-
     def collect_rollouts(self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer,
                          n_rollout_steps: int) -> bool:
         """Fill the buffer with n_rollout_steps steps of every env (callbacks: rollout start/end only)."""
-        assert self._last_obs is not None and not self.use_sde
+        assert self.next_obs is not None and not self.use_sde
         policy, envs = self.policy, env.envs  # the bare InstructionEnvs of make_env's DummyVecEnv
         policy.set_training_mode(False)
         rollout_buffer.reset()
@@ -140,14 +136,14 @@ class InstructionPPO(PPO):
             std = policy.log_std.exp()
             log_std, var = std.log(), std**2  # as Normal(mean, std) computes them
             for _ in range(n_rollout_steps):
-                latent_pi, latent_vf = policy.mlp_extractor(policy.extract_features(torch.from_numpy(self._last_obs)))
+                latent_pi, latent_vf = policy.mlp_extractor(policy.extract_features(torch.from_numpy(self.next_obs)))
                 values = policy.value_net(latent_vf)
                 mean = policy.action_net(latent_pi)
                 actions = mean + torch.empty_like(mean).normal_() * std
                 log_probs = (-((actions - mean) ** 2) / (2 * var) - log_std - log_sqrt_2pi).sum(dim=1)
                 actions_np = actions.numpy()
                 clipped = np.clip(actions_np, low, high)
-                new_obs = np.empty_like(self._last_obs)
+                new_obs = np.empty_like(self.next_obs)
                 rewards = np.empty(len(envs), dtype=np.float32)
                 dones = np.empty(len(envs), dtype=bool)
                 for i, instruction_env in enumerate(envs):
@@ -164,8 +160,8 @@ class InstructionPPO(PPO):
                         obs, _ = instruction_env.reset()
                     new_obs[i] = obs
                 self.num_timesteps += len(envs)
-                rollout_buffer.add(self._last_obs, actions_np, rewards, self._last_episode_starts, values, log_probs)
-                self._last_obs, self._last_episode_starts = new_obs, dones
+                rollout_buffer.add(self.next_obs, actions_np, rewards, self.episode_starts, values, log_probs)
+                self.advance_rollout(new_obs, dones)
             last_values = policy.predict_values(torch.from_numpy(new_obs))
         rollout_buffer.compute_returns_and_advantage(last_values=last_values, dones=dones)
         callback.on_rollout_end()
@@ -186,8 +182,8 @@ class InstructionPPO(PPO):
         """
         policy = self.policy
         policy.set_training_mode(True)
-        self._update_learning_rate(policy.optimizer)
-        clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
+        self.update_learning_rate(policy.optimizer)
+        clip_range = self.clip_range(self.progress_remaining)  # type: ignore[operator]
         if self.ratio == "per_dim":  # a frozen copy of the actor that drew the actions, for their per-dimension log-probs
             old_actor = torch.nn.Sequential(copy.deepcopy(policy.mlp_extractor.policy_net), copy.deepcopy(policy.action_net))
             old_std = policy.log_std.detach().exp()
@@ -237,7 +233,7 @@ class InstructionPPO(PPO):
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(policy.parameters(), self.max_grad_norm)
                 policy.optimizer.step()
-            self._n_updates += 1
+            self.count_update_epoch()
         for name, value in (
             ("entropy_loss", np.mean(entropy_losses)), ("policy_gradient_loss", np.mean(pg_losses)),
             ("value_loss", np.mean(value_losses)), ("approx_kl", np.mean(approx_kl_divs)),
@@ -246,7 +242,7 @@ class InstructionPPO(PPO):
             ("std", torch.exp(policy.log_std).mean().item()),
         ):
             self.logger.record(f"train/{name}", value)
-        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/n_updates", self.update_epochs, exclude="tensorboard")
         self.logger.record("train/clip_range", clip_range)
 
     def _end_episode(self, i: int, failed: bool) -> None:
@@ -374,7 +370,7 @@ LOG_STD_LIMIT = 2.0  # std e^2 = 7.4 on actions clipped to [-1, 1]: exploration 
 # every committed policy stays below 0.11, an lr of 0.1 reaches 6 (docs/robustness.md)
 
 
-def check_finite(model: PPO) -> None:
+def check_finite(model: InstructionPPO) -> None:
     """After each update: the losses SB3 logged and every network parameter must be finite, and the
     exploration must not have blown up (any action dimension's log_std above LOG_STD_LIMIT)."""
     logged = model.logger.name_to_value
@@ -391,7 +387,7 @@ def check_finite(model: PPO) -> None:
                                "on actions in [-1, 1]) after the update", model.num_timesteps)
 
 
-def save_checkpoint(run_dir: Path, model: PPO, rows: list[dict[str, Any]]) -> None:
+def save_checkpoint(run_dir: Path, model: InstructionPPO, rows: list[dict[str, Any]]) -> None:
     """Model file first, then the pointer that names it; a crash between leaves the old pair valid."""
     ckpt = run_dir / CKPT_DIR
     ckpt.mkdir(exist_ok=True)
@@ -451,7 +447,7 @@ def train(config: Any, run_dir: Path) -> str:
         env.close()
 
 
-def save_policy(model: PPO, path: Path) -> None:
+def save_policy(model: InstructionPPO, path: Path) -> None:
     """The final policy without optimizer moments (a third of the size); still loads with PPO.load."""
     full_optimizer = model.policy.optimizer
     model.policy.optimizer = type(full_optimizer)(model.policy.parameters(), **full_optimizer.defaults)
