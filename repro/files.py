@@ -116,13 +116,6 @@ def atomic_write_json(path: Path, obj: Any) -> None:
     atomic_write_text(path, json.dumps(obj, indent=2) + "\n")
 
 
-def prune_checkpoints(ckpt: Path, keep: str) -> None:
-    """Remove the checkpoint models other than `keep`, once the pointer naming `keep` is written."""
-    for old in ckpt.glob("model_*.zip"):
-        if old.name != keep:
-            old.unlink()
-
-
 def csv_text(rows: list[dict[str, Any]], columns: tuple[str, ...]) -> str:
     """Rows as CSV text with a header, for writing whole with atomic_write_text."""
     out = io.StringIO()

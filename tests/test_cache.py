@@ -147,8 +147,8 @@ def test_a_comment_and_a_private_rename_in_the_code_leave_every_key(tmp_path: Pa
     env_py = copy / "repro" / "sim" / "env.py"
     env_py.write_text(env_py.read_text().replace('"""The instruction-learning', '# edited\n"""The instruction-learning'))
     train_py = copy / "repro" / "rl" / "train.py"
-    assert "_resume(" in train_py.read_text()
-    train_py.write_text(train_py.read_text().replace("_resume(", "_resume_from_checkpoint("))
+    assert "_end_episode(" in train_py.read_text()
+    train_py.write_text(train_py.read_text().replace("_end_episode(", "_record_finished_episode("))
     original = keys(ROOT)
     assert len(original) > 80 and keys(copy) == original
 

@@ -41,10 +41,10 @@ from repro.files import (
     PROGRESS_FILE,
     atomic_write_bytes,
     atomic_write_json,
-    prune_checkpoints,
     read_json,
 )
 from repro.harness.cache import RunBusy, key_ingredients, run_lock, run_state
+from repro.rl import checkpoint
 from repro.settings import RunSettings
 from repro.harness.worker import (
     LOG_FILE,
@@ -72,7 +72,7 @@ TMP_PREFIX = "repro-ray-"  # + the task's pid: a folder whose process is gone is
 REPORT_S = 1.0  # how often a task reports progress and checks for a stop, and the driver pulls
 STATE = f"{CKPT_DIR}/{CKPT_STATE}"
 # Written last, in this order, so a driver killed midway leaves the folder partial, never half done:
-# the curve before the checkpoint pointer that counts its rows (as repro.rl.train does), meta.json last.
+# the curve before the checkpoint pointer that counts its rows (as repro.rl.checkpoint does), meta.json last.
 _WRITE_LAST = (CURVE_FILE, STATE, POLICY_FILE, META_FILE)
 
 
@@ -187,9 +187,9 @@ def _if_changed(path: Path, name: str, sent: dict[str, bytes | None]) -> bytes |
 def _checkpoint_copy(run: Path, sent: dict[str, bytes | None]) -> dict[str, bytes] | None:
     """meta.json, config.json and, once there is one, the checkpoint with its curve, if any changed.
 
-    The pointer is read first and the curve after the model, so the curve holds at least the rows
-    the pointer counts (train writes model, curve, pointer); a model replaced meanwhile is skipped
-    and picked up at the next report.
+    The pointer is read first and the curve after the files it names, so the curve holds at least
+    the rows the pointer counts (repro.rl.checkpoint writes those files, the curve, the pointer); a
+    checkpoint replaced meanwhile is skipped and picked up at the next report.
     """
     meta = _if_changed(run / META_FILE, META_FILE, sent)
     state = _if_changed(run / STATE, STATE, sent)
@@ -198,9 +198,9 @@ def _checkpoint_copy(run: Path, sent: dict[str, bytes | None]) -> dict[str, byte
     files = {name: (run / name).read_bytes() for name in (META_FILE, CONFIG_FILE) if (run / name).exists()}
     pointer = sent.get(STATE)
     if pointer is not None:
-        model = f"{CKPT_DIR}/{json.loads(pointer)['model']}"
         try:
-            files[model] = (run / model).read_bytes()
+            files.update({f"{CKPT_DIR}/{name}": (run / CKPT_DIR / name).read_bytes()
+                          for name in checkpoint.named_files(json.loads(pointer))})
         except FileNotFoundError:
             sent[STATE] = None  # so that the next report sends the newer checkpoint
             return files
@@ -219,7 +219,7 @@ def _write_files(run: Path, files: dict[str, bytes]) -> None:
     """Write files into a run folder, each atomically, in the order that keeps the folder consistent.
 
     The log is appended to (a resumed run's folder keeps every attempt's log); once a new checkpoint
-    pointer is in, the checkpoint models it no longer names go, as repro.rl.train does.
+    pointer is in, the checkpoint files it no longer names go, as repro.rl.checkpoint does.
     """
     order = sorted(files, key=lambda name: _WRITE_LAST.index(name) + 1 if name in _WRITE_LAST else 0)
     for name in order:
@@ -230,7 +230,7 @@ def _write_files(run: Path, files: dict[str, bytes]) -> None:
             data = path.read_bytes() + data
         atomic_write_bytes(path, data)
     if STATE in files:
-        prune_checkpoints(run / CKPT_DIR, keep=read_json(run / STATE)["model"])
+        checkpoint.prune(run / CKPT_DIR)
 
 
 # --- the driver side -----------------------------------------------------------------------------
@@ -376,5 +376,5 @@ def _resume_files(run: Path) -> dict[str, bytes]:
     it belongs to, and meta.json (so the new attempt records the earlier ones)."""
     names = [META_FILE, CURVE_FILE]
     if (run / STATE).exists():
-        names += [STATE, f"{CKPT_DIR}/{read_json(run / STATE)['model']}"]
+        names += [STATE, *(f"{CKPT_DIR}/{name}" for name in checkpoint.named_files(read_json(run / STATE)))]
     return {name: (run / name).read_bytes() for name in names if (run / name).exists()}

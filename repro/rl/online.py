@@ -7,15 +7,14 @@ reset() walks it on the feedforward alone through the update and the recovery, i
 Then PPO updates on that episode, and the episode's row goes into curve.csv: the columns every run
 has (timesteps = learning steps so far, ep_rew_mean = this episode's reward) and ONLINE_COLUMNS.
 
-Checkpoints hold the model, the curve and the robot's state (world_N.json, beside the model): a
-resumed run continues from the robot as it was at the checkpoint (pose, velocities, gait phase,
-falls so far), not from the reset pose; contacts restart, so the continuation is close to the
-uninterrupted run, not equal to it. Checkpoints come every `checkpoint_every` learning steps.
+Checkpoints (repro.rl.checkpoint) hold the model, the curve and the robot's state (world_N.json,
+beside the model): a resumed run continues from the robot as it was at the checkpoint (pose,
+velocities, gait phase, falls so far), not from the reset pose; contacts restart, so the
+continuation is close to the uninterrupted run, not equal to it. Checkpoints come every
+`checkpoint_every` learning steps.
 """
 
 import dataclasses
-import io
-import json
 import time
 from pathlib import Path
 from typing import Any
@@ -23,21 +22,16 @@ from typing import Any
 import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from repro.errors import ReproError
 from repro.files import (
-    CKPT_DIR,
-    CKPT_STATE,
     CURVE_COLUMNS,
     CURVE_FILE,
     POLICY_FILE,
     PROGRESS_FILE,
-    atomic_write_bytes,
     atomic_write_json,
     atomic_write_text,
     csv_text,
-    prune_checkpoints,
-    read_curve,
 )
+from repro.rl import checkpoint
 from repro.rl.train import InstructionPPO, build_model, check_finite, save_policy
 from repro.sim.env import InstructionEnv
 from repro.sim.online import OnlineEnv, Schedule, World
@@ -87,7 +81,7 @@ def train_online(config: Any, run_dir: Path) -> str:
             rows.append(_row(model, robot, len(rows) + 1, wall_before + time.monotonic() - started,
                              (model.num_timesteps - steps_before) / max(time.monotonic() - row_start, 1e-9)))
             if model.num_timesteps >= total or model.num_timesteps + model.n_steps - last_ckpt > config.checkpoint_every:
-                save_checkpoint(run_dir, model, rows, robot.world())
+                checkpoint.save(run_dir, model, rows, COLUMNS, beside={"world": dataclasses.asdict(robot.world())})
                 last_ckpt = model.num_timesteps
             else:
                 atomic_write_text(run_dir / CURVE_FILE, csv_text(rows, COLUMNS))
@@ -114,41 +108,12 @@ def _row(model: InstructionPPO, robot: OnlineEnv, number: int, wall_s: float, st
     }
 
 
-def save_checkpoint(run_dir: Path, model: InstructionPPO, rows: list[dict[str, Any]], world: World) -> None:
-    """Model and world first, then the curve, then the pointer naming both: a crash between leaves the old set valid."""
-    ckpt = run_dir / CKPT_DIR
-    ckpt.mkdir(exist_ok=True)
-    steps = int(model.num_timesteps)
-    buffer = io.BytesIO()
-    model.save(buffer)
-    atomic_write_bytes(ckpt / f"model_{steps}.zip", buffer.getvalue())
-    atomic_write_json(ckpt / f"world_{steps}.json", dataclasses.asdict(world))
-    atomic_write_text(run_dir / CURVE_FILE, csv_text(rows, COLUMNS))
-    atomic_write_json(ckpt / CKPT_STATE, {"timesteps": steps, "rows": len(rows), "model": f"model_{steps}.zip",
-                                          "world": f"world_{steps}.json"})
-    prune_checkpoints(ckpt, keep=f"model_{steps}.zip")
-    for old in ckpt.glob("world_*.json"):
-        if old.name != f"world_{steps}.json":
-            old.unlink()
-
-
 def _resume(run_dir: Path, vec: DummyVecEnv, robot: OnlineEnv) -> tuple[InstructionPPO | None, list[dict[str, Any]], str]:
     """The last checkpoint's model and curve rows, and the robot put back as it was there."""
-    state_path = run_dir / CKPT_DIR / CKPT_STATE
-    rows: list[dict[str, Any]] = read_curve(run_dir / CURVE_FILE) if (run_dir / CURVE_FILE).exists() else []
-    if not state_path.exists():
-        return None, [], "fresh start" if not rows else f"no checkpoint: discarded {len(rows)} curve rows"
-    state = json.loads(state_path.read_text())
-    kept = [r for r in rows if int(r["timesteps"]) <= state["timesteps"]]
-    if len(kept) != state["rows"] or "world" not in state:
-        raise ReproError(f"{run_dir}: the checkpoint at {state['timesteps']} steps does not match curve.csv "
-                         f"({len(kept)} rows, expected {state['rows']}) or names no world file; delete the run with "
-                         "`repro clean` and rerun it")
-    model = InstructionPPO.load(run_dir / CKPT_DIR / state["model"], env=vec, device="cpu")
-    world = World(**json.loads((run_dir / CKPT_DIR / state["world"]).read_text()))
-    model.start_from(robot.restore(world)[None])
-    note = (f"resumed from checkpoint at {state['timesteps']} steps, the robot as it was there "
-            f"({world.sim_steps * CONTROL_DT_S / 60.0:.2f} simulated minutes, {world.falls} falls)")
-    if len(rows) > len(kept):
-        note += f" (rolled back {len(rows) - len(kept)} curve rows written after it)"
-    return model, kept, note
+    start = checkpoint.resume(run_dir, lambda path: InstructionPPO.load(path, env=vec, device="cpu"), beside=("world",))
+    if start.model is None:
+        return None, [], start.note()
+    world = World(**start.beside["world"])
+    start.model.start_from(robot.restore(world)[None])
+    return start.model, start.rows, start.note(
+        f", the robot as it was there ({world.sim_steps * CONTROL_DT_S / 60.0:.2f} simulated minutes, {world.falls} falls)")

@@ -3,14 +3,13 @@
 Every PPO iteration (one rollout of `buffer_size` samples, then `n_epochs` of minibatch updates)
 appends one row to curve.csv: timesteps, the mean/std reward and mean length of the episodes that
 ended during that rollout, failures (episodes ended by a numerical blow-up), wall seconds and
-steps/s. Checkpoints (model with optimizer state + the curve length they belong to) are written
-atomically so that the gap between two never exceeds `checkpoint_every` steps; a resumed run rolls
-curve.csv back to its checkpoint and continues the same curve.
+steps/s. Checkpoints (repro.rl.checkpoint: the model with its optimizer state and the curve rows it
+belongs to) come so that the gap between two never exceeds `checkpoint_every` steps; a resumed run
+rolls curve.csv back to its checkpoint and continues the same curve.
 """
 
 import copy
 import io
-import json
 import math
 import time
 from pathlib import Path
@@ -25,10 +24,8 @@ from stable_baselines3.common.utils import explained_variance
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from torch.nn import functional as F
 
-from repro.errors import ReproError, TrainingDiverged
+from repro.errors import TrainingDiverged
 from repro.files import (
-    CKPT_DIR,
-    CKPT_STATE,
     CURVE_COLUMNS,
     CURVE_FILE,
     POLICY_FILE,
@@ -37,9 +34,8 @@ from repro.files import (
     atomic_write_json,
     atomic_write_text,
     csv_text,
-    prune_checkpoints,
-    read_curve,
 )
+from repro.rl import checkpoint
 from repro.rl.sb3 import PPOInternals
 from repro.sim.env import InstructionEnv
 
@@ -356,7 +352,7 @@ class _CurveAndCheckpoints(BaseCallback):
         buffer = int(self.config.ppo["buffer_size"])
         last = steps >= int(self.config.steps)
         if last or steps + buffer - self.last_ckpt_steps > int(self.config.checkpoint_every):
-            save_checkpoint(self.run_dir, self.model, self.rows)
+            checkpoint.save(self.run_dir, self.model, self.rows, CURVE_COLUMNS)
             self.last_ckpt_steps = steps
         else:
             atomic_write_text(self.run_dir / CURVE_FILE, csv_text(self.rows, CURVE_COLUMNS))
@@ -387,39 +383,6 @@ def check_finite(model: InstructionPPO) -> None:
                                "on actions in [-1, 1]) after the update", model.num_timesteps)
 
 
-def save_checkpoint(run_dir: Path, model: InstructionPPO, rows: list[dict[str, Any]]) -> None:
-    """Model file first, then the pointer that names it; a crash between leaves the old pair valid."""
-    ckpt = run_dir / CKPT_DIR
-    ckpt.mkdir(exist_ok=True)
-    steps = int(model.num_timesteps)
-    buffer = io.BytesIO()
-    model.save(buffer)
-    atomic_write_bytes(ckpt / f"model_{steps}.zip", buffer.getvalue())
-    atomic_write_text(run_dir / CURVE_FILE, csv_text(rows, CURVE_COLUMNS))
-    atomic_write_json(ckpt / CKPT_STATE, {"timesteps": steps, "rows": len(rows), "model": f"model_{steps}.zip"})
-    prune_checkpoints(ckpt, keep=f"model_{steps}.zip")
-
-
-def _resume(run_dir: Path, env: DummyVecEnv) -> tuple[InstructionPPO | None, list[dict[str, Any]], str]:
-    """Load the last checkpoint and the curve rows it belongs to; later rows are rolled back."""
-    state_path = run_dir / CKPT_DIR / CKPT_STATE
-    rows: list[dict[str, Any]] = read_curve(run_dir / CURVE_FILE) if (run_dir / CURVE_FILE).exists() else []
-    if not state_path.exists():
-        return None, [], "fresh start" if not rows else f"no checkpoint: discarded {len(rows)} curve rows"
-    state = json.loads(state_path.read_text())
-    model = InstructionPPO.load(run_dir / CKPT_DIR / state["model"], env=env, device="cpu")
-    kept = [r for r in rows if int(r["timesteps"]) <= state["timesteps"]]
-    if len(kept) != state["rows"]:
-        raise ReproError(
-            f"{run_dir}: curve.csv has {len(kept)} rows up to the checkpoint at {state['timesteps']} steps, "
-            f"expected {state['rows']}; delete the run with `repro clean` and rerun it"
-        )
-    note = f"resumed from checkpoint at {state['timesteps']} steps"
-    if len(rows) > len(kept):
-        note += f" (rolled back {len(rows) - len(kept)} curve rows written after it)"
-    return model, kept, note
-
-
 def train(config: Any, run_dir: Path) -> str:
     """Train `config` into `run_dir` (resuming if possible); returns a one-line note on how it started."""
     torch.set_num_threads(1)
@@ -429,7 +392,8 @@ def train(config: Any, run_dir: Path) -> str:
     run_dir.mkdir(parents=True, exist_ok=True)
     env = make_env(config)
     try:
-        model, rows, note = _resume(run_dir, env)
+        start = checkpoint.resume(run_dir, lambda path: InstructionPPO.load(path, env=env, device="cpu"))
+        model, rows = start.model, start.rows
         if model is None:
             model = build_model(config, env, run_dir / "tb")
         else:
@@ -442,7 +406,7 @@ def train(config: Any, run_dir: Path) -> str:
             if callback.pending:
                 callback.finish_iteration()
         save_policy(model, run_dir / POLICY_FILE)
-        return note
+        return start.note()
     finally:
         env.close()
 
