@@ -43,17 +43,18 @@ from repro.files import (
     atomic_write_json,
     read_json,
 )
-from repro.harness.cache import RunBusy, key_ingredients, run_lock, run_state
+from repro.harness.cache import key_ingredients, run_state
 from repro.rl import checkpoint
 from repro.settings import RunSettings
 from repro.harness.worker import (
     LOG_FILE,
     RunRequest,
+    Settled,
     cpu_model,
     init_worker,
     now,
-    settle,
     train_one,
+    train_under_lock,
 )
 
 try:
@@ -307,17 +308,14 @@ class RayBackend:
         """The driver's half of train_one: lock and check the real folder, ship, follow, write back."""
         config = RunSettings.from_dict(config_dict)
         outcome = {"name": config.name, "figure": config.figure, "folder": str(run)}
-        try:
-            with run_lock(run):
-                verdict, rolled_back, _ = settle(run, force)
-                if verdict is not None:
-                    return {**outcome, **verdict}
-                meta_base = {**meta_base, "rolled_back": rolled_back}  # recorded and said by the task, as locally
-                ref = _train_task.remote(config_dict, run.name, _resume_files(run), meta_base,
-                                         key_ingredients(config), self._inbox)
-                return {**outcome, **self._follow(ref, run)}
-        except RunBusy as exc:
-            return {**outcome, "status": "busy", "message": str(exc)}
+
+        def ship(settled: Settled) -> dict[str, Any]:
+            task_meta = {**meta_base, "rolled_back": settled.rolled_back}  # recorded and said by the task, as locally
+            ref = _train_task.remote(config_dict, run.name, _resume_files(run), task_meta,
+                                     key_ingredients(config), self._inbox)
+            return {**outcome, **self._follow(ref, run)}
+
+        return train_under_lock(run, force, outcome, ship)
 
     def _follow(self, ref: Any, run: Path) -> dict[str, Any]:
         """Pull progress and checkpoints until the task ends; then write its files or record its loss."""

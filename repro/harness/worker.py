@@ -205,13 +205,7 @@ def train_one(config_dict: dict[str, Any], folder: str, meta_base: dict[str, Any
         return {**outcome, "status": "interrupted", "message": "not started"}
     worker_idle.clear()
     try:
-        with run_lock(run):
-            verdict, rolled_back, resumes_at = settle(run, force)
-            if verdict is not None:
-                return {**outcome, **verdict}
-            return _attempt(config, run, meta_base, outcome, resumes_at, rolled_back)
-    except RunBusy as exc:
-        return {**outcome, "status": "busy", "message": str(exc)}
+        return train_under_lock(run, force, outcome, lambda settled: _attempt(config, run, meta_base, outcome, settled))
     except (ReproError, OSError) as exc:  # before the attempt could record itself: a full disk, a file
         # where the figure's folder belongs, a lock that is a folder
         message = str(exc) if isinstance(exc, ReproError) else user_os_error(exc)
@@ -222,22 +216,40 @@ def train_one(config_dict: dict[str, Any], folder: str, meta_base: dict[str, Any
         worker_idle.set()
 
 
-def settle(run: Path, force: bool) -> tuple[dict[str, str] | None, list[str], int]:
-    """Under the run's lock, before training: undo what a crash left (or clear it for --force).
+@dataclass(frozen=True)
+class Settled:
+    """A run folder as `settle` leaves it, under the run's lock, before training."""
 
-    Returns (an outcome if the run must not train now, what was rolled back, the step it resumes
-    at); every backend calls this, so local and Ray runs treat a folder alike.
-    """
+    skip: dict[str, str] | None  # the outcome to report instead of training (finished meanwhile, corrupt)
+    rolled_back: list[str]  # what a crash had left and roll_back undid, one note each
+    resumes_at: int  # the steps of the checkpoint the run resumes from (0: from the start)
+
+
+def train_under_lock(run: Path, force: bool, outcome: dict[str, Any],
+                     train: Callable[[Settled], dict[str, Any]]) -> dict[str, Any]:
+    """Hold the run's lock, settle its folder, and return `train(settled)`'s outcome, or the outcome
+    that says why the run does not train now: finished meanwhile, corrupt, or busy (locked by another
+    process). Every backend trains through this, so local and Ray runs treat a folder alike."""
+    try:
+        with run_lock(run):
+            settled = settle(run, force)
+            return {**outcome, **settled.skip} if settled.skip is not None else train(settled)
+    except RunBusy as exc:
+        return {**outcome, "status": "busy", "message": str(exc)}
+
+
+def settle(run: Path, force: bool) -> Settled:
+    """Under the run's lock, before training: undo what a crash left (or clear it for --force)."""
     rolled_back = [] if force else roll_back(run)  # a crash's leftovers, undone first
     state = run_state(run)
     if force:
         _clear(run)
-        return None, rolled_back, 0
+        return Settled(None, rolled_back, 0)
     if state.state in FINISHED:
-        return {"status": "cache hit", "message": "finished elsewhere meanwhile"}, rolled_back, 0
+        return Settled({"status": "cache hit", "message": "finished elsewhere meanwhile"}, rolled_back, 0)
     if state.state == "corrupt":
-        return {"status": "failed", "message": f"{state.describe()}; rerun with --force"}, rolled_back, 0
-    return None, rolled_back, state.resumes_at
+        return Settled({"status": "failed", "message": f"{state.describe()}; rerun with --force"}, rolled_back, 0)
+    return Settled(None, rolled_back, state.resumes_at)
 
 
 def _clear(run: Path) -> None:
@@ -249,15 +261,15 @@ def _clear(run: Path) -> None:
             path.unlink(missing_ok=True)
 
 
-def _attempt(config: RunSettings, run: Path, meta_base: dict, outcome: dict, resumed_from: int,
-             rolled_back: list[str]) -> dict[str, Any]:
+def _attempt(config: RunSettings, run: Path, meta_base: dict, outcome: dict, settled: Settled) -> dict[str, Any]:
     """Train with meta.json saying running, then complete / failed / interrupted; what roll_back
     undid before this attempt is recorded in meta.json and leads every message."""
-    rolled_back = [*meta_base.get("rolled_back", []), *rolled_back]  # a Ray driver's (in the real folder), then ours
+    # a Ray driver's roll-back (in the real folder), then ours
+    rolled_back = [*meta_base.get("rolled_back", []), *settled.rolled_back]
     atomic_write_json(run / CONFIG_FILE, config_record(config))
     previous = _previous_attempts(run)
-    meta = {**meta_base, "status": "running", "pid": os.getpid(), "start": now(), "resumed_from_steps": resumed_from,
-            "rolled_back": rolled_back, "previous_attempts": previous}
+    meta = {**meta_base, "status": "running", "pid": os.getpid(), "start": now(),
+            "resumed_from_steps": settled.resumes_at, "rolled_back": rolled_back, "previous_attempts": previous}
     said = f"rolled back {'; '.join(rolled_back)}; " if rolled_back else ""
     atomic_write_json(run / META_FILE, meta)
     started = time.monotonic()
