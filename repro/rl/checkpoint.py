@@ -14,7 +14,7 @@ import io
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, BinaryIO, Generic, Protocol, TypeVar
+from typing import Any, Generic, Protocol, TypeVar
 
 from repro.errors import ReproError
 from repro.files import (
@@ -38,7 +38,7 @@ class Saveable(Protocol):
 
     num_timesteps: int
 
-    def save(self, path: BinaryIO) -> None: ...
+    def save(self, path: io.BytesIO) -> None: ...
 
 
 Model = TypeVar("Model", bound=Saveable)
