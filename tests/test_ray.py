@@ -186,3 +186,37 @@ def test_two_nodes_sharing_no_disk_a_worker_node_killed_mid_run_loses_nothing_an
             assert not (tmp_path / disk / "results").exists(), "no node wrote a results folder of its own"
     finally:
         cluster.shutdown()
+
+
+def test_every_file_a_checkpoint_names_travels_with_it_both_ways(tmp_path: Path) -> None:
+    """An online run keeps its robot (world_N.json) beside its model: each new checkpoint reaches the
+    driver with both, the driver's folder then holds that checkpoint alone, and a resumed run's
+    task gets both back."""
+    from repro.files import CURVE_COLUMNS
+    from repro.harness import ray_backend
+    from repro.rl import checkpoint
+
+    class Model:
+        def __init__(self, steps: int) -> None:
+            self.num_timesteps = steps
+
+        def save(self, path) -> None:
+            path.write(f"weights at {self.num_timesteps}".encode())
+
+    def row(steps: int) -> dict:
+        return {"timesteps": steps, "ep_rew_mean": 1.0, "ep_rew_std": 0.0, "ep_len_mean": 9.0, "episodes": 1,
+                "failures": 0, "wall_s": 1.0, "steps_per_s": 10.0}
+
+    worker, driver, sent = tmp_path / "worker" / "run", tmp_path / "driver" / "run", {}
+    worker.mkdir(parents=True)
+    for steps in (330, 660):
+        checkpoint.save(worker, Model(steps), [row(s) for s in range(330, steps + 1, 330)], CURVE_COLUMNS,
+                        beside={"world": {"falls": steps // 330}})
+        ray_backend._write_files(driver, ray_backend._checkpoint_copy(worker, sent))
+    assert sorted(p.name for p in (driver / "ckpt").iterdir()) == ["model_660.zip", "state.json", "world_660.json"]
+    shipped = ray_backend._resume_files(driver)
+    assert json.loads(shipped["ckpt/world_660.json"]) == {"falls": 2} and shipped["ckpt/model_660.zip"] == b"weights at 660"
+    resumed = tmp_path / "resumed" / "run"
+    ray_backend._write_files(resumed, shipped)
+    start = checkpoint.resume(resumed, lambda path: path.read_text(), beside=("world",))
+    assert (start.model, start.beside, len(start.rows)) == ("weights at 660", {"world": {"falls": 2}}, 2)
