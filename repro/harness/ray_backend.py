@@ -41,19 +41,20 @@ from repro.files import (
     PROGRESS_FILE,
     atomic_write_bytes,
     atomic_write_json,
-    prune_checkpoints,
     read_json,
 )
-from repro.harness.cache import RunBusy, key_ingredients, run_lock, run_state
+from repro.harness.cache import key_ingredients, run_state
+from repro.rl import checkpoint
 from repro.settings import RunSettings
 from repro.harness.worker import (
     LOG_FILE,
     RunRequest,
+    Settled,
     cpu_model,
     init_worker,
     now,
-    settle,
     train_one,
+    train_under_lock,
 )
 
 try:
@@ -72,7 +73,7 @@ TMP_PREFIX = "repro-ray-"  # + the task's pid: a folder whose process is gone is
 REPORT_S = 1.0  # how often a task reports progress and checks for a stop, and the driver pulls
 STATE = f"{CKPT_DIR}/{CKPT_STATE}"
 # Written last, in this order, so a driver killed midway leaves the folder partial, never half done:
-# the curve before the checkpoint pointer that counts its rows (as repro.rl.train does), meta.json last.
+# the curve before the checkpoint pointer that counts its rows (as repro.rl.checkpoint does), meta.json last.
 _WRITE_LAST = (CURVE_FILE, STATE, POLICY_FILE, META_FILE)
 
 
@@ -187,9 +188,9 @@ def _if_changed(path: Path, name: str, sent: dict[str, bytes | None]) -> bytes |
 def _checkpoint_copy(run: Path, sent: dict[str, bytes | None]) -> dict[str, bytes] | None:
     """meta.json, config.json and, once there is one, the checkpoint with its curve, if any changed.
 
-    The pointer is read first and the curve after the model, so the curve holds at least the rows
-    the pointer counts (train writes model, curve, pointer); a model replaced meanwhile is skipped
-    and picked up at the next report.
+    The pointer is read first and the curve after the files it names, so the curve holds at least
+    the rows the pointer counts (repro.rl.checkpoint writes those files, the curve, the pointer); a
+    checkpoint replaced meanwhile is skipped and picked up at the next report.
     """
     meta = _if_changed(run / META_FILE, META_FILE, sent)
     state = _if_changed(run / STATE, STATE, sent)
@@ -198,9 +199,9 @@ def _checkpoint_copy(run: Path, sent: dict[str, bytes | None]) -> dict[str, byte
     files = {name: (run / name).read_bytes() for name in (META_FILE, CONFIG_FILE) if (run / name).exists()}
     pointer = sent.get(STATE)
     if pointer is not None:
-        model = f"{CKPT_DIR}/{json.loads(pointer)['model']}"
         try:
-            files[model] = (run / model).read_bytes()
+            files.update({f"{CKPT_DIR}/{name}": (run / CKPT_DIR / name).read_bytes()
+                          for name in checkpoint.named_files(json.loads(pointer))})
         except FileNotFoundError:
             sent[STATE] = None  # so that the next report sends the newer checkpoint
             return files
@@ -219,7 +220,7 @@ def _write_files(run: Path, files: dict[str, bytes]) -> None:
     """Write files into a run folder, each atomically, in the order that keeps the folder consistent.
 
     The log is appended to (a resumed run's folder keeps every attempt's log); once a new checkpoint
-    pointer is in, the checkpoint models it no longer names go, as repro.rl.train does.
+    pointer is in, the checkpoint files it no longer names go, as repro.rl.checkpoint does.
     """
     order = sorted(files, key=lambda name: _WRITE_LAST.index(name) + 1 if name in _WRITE_LAST else 0)
     for name in order:
@@ -230,7 +231,7 @@ def _write_files(run: Path, files: dict[str, bytes]) -> None:
             data = path.read_bytes() + data
         atomic_write_bytes(path, data)
     if STATE in files:
-        prune_checkpoints(run / CKPT_DIR, keep=read_json(run / STATE)["model"])
+        checkpoint.prune(run / CKPT_DIR)
 
 
 # --- the driver side -----------------------------------------------------------------------------
@@ -307,17 +308,14 @@ class RayBackend:
         """The driver's half of train_one: lock and check the real folder, ship, follow, write back."""
         config = RunSettings.from_dict(config_dict)
         outcome = {"name": config.name, "figure": config.figure, "folder": str(run)}
-        try:
-            with run_lock(run):
-                verdict, rolled_back, _ = settle(run, force)
-                if verdict is not None:
-                    return {**outcome, **verdict}
-                meta_base = {**meta_base, "rolled_back": rolled_back}  # recorded and said by the task, as locally
-                ref = _train_task.remote(config_dict, run.name, _resume_files(run), meta_base,
-                                         key_ingredients(config), self._inbox)
-                return {**outcome, **self._follow(ref, run)}
-        except RunBusy as exc:
-            return {**outcome, "status": "busy", "message": str(exc)}
+
+        def ship(settled: Settled) -> dict[str, Any]:
+            task_meta = {**meta_base, "rolled_back": settled.rolled_back}  # recorded and said by the task, as locally
+            ref = _train_task.remote(config_dict, run.name, _resume_files(run), task_meta,
+                                     key_ingredients(config), self._inbox)
+            return {**outcome, **self._follow(ref, run)}
+
+        return train_under_lock(run, force, outcome, ship)
 
     def _follow(self, ref: Any, run: Path) -> dict[str, Any]:
         """Pull progress and checkpoints until the task ends; then write its files or record its loss."""
@@ -376,5 +374,5 @@ def _resume_files(run: Path) -> dict[str, bytes]:
     it belongs to, and meta.json (so the new attempt records the earlier ones)."""
     names = [META_FILE, CURVE_FILE]
     if (run / STATE).exists():
-        names += [STATE, f"{CKPT_DIR}/{read_json(run / STATE)['model']}"]
+        names += [STATE, *(f"{CKPT_DIR}/{name}" for name in checkpoint.named_files(read_json(run / STATE)))]
     return {name: (run / name).read_bytes() for name in names if (run / name).exists()}
