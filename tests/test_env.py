@@ -181,15 +181,18 @@ def test_the_stepping_feedforward_alone_falls_on_narrow_soles_only(gait: str, fa
     ({"k_b": True}, "k_b = True; allowed: a finite number"),
     ({"k_b": None}, "k_b = None; allowed: a finite number"),
     ({"k_b": [0.5, float("nan")]}, "k_b = nan; allowed: a finite number"),
-    ({"k_b": 2.5}, "k_b = 2.5 is outside the allowed range [0, 2] (paper Eq. 7)"),
-    ({"k_b_joints": {"hip_roll": "x"}}, "k_b_joints['hip_roll'] = 'x'; allowed: a finite number in [0, 2]"),
+    ({"k_b": 2.5}, "k_b = 2.5; allowed: a finite number in [0.0, 2.0] (paper Eq. 7)"),
+    ({"k_b_joints": {"hip_roll": "x"}}, "k_b_joints['hip_roll'] = 'x'; allowed: a finite number in [0.0, 2.0]"),
+    ({"k_b_joints": {"hip_roll": 2.5}}, "k_b_joints['hip_roll'] = 2.5; allowed: a finite number in [0.0, 2.0]"),
     ({"k_b_joints": [0.5]}, "k_b_joints = [0.5]; allowed: None or a dict"),
     ({"max_steps": 10**12}, "max_steps = 1000000000000; allowed: None or a whole number in [1, 1000000]"),
     ({"max_steps": 0}, "max_steps = 0; allowed"),
     ({"period_scale": float("inf")}, "period_scale = inf; allowed: a finite number in (0, 1000]"),
     ({"fixed_base": "yes"}, "fixed_base = 'yes'; allowed: True or False"),
     ({"kb": 0.5}, "unknown keyword 'kb' (did you mean 'k_b'?)"),
-    ({"robot": "a1"}, "unknown keyword 'robot'"),
+    ({"robot": 5}, "robot = 5; allowed: a name (a string) or None"),
+    ({"robot": "a2"}, "unknown robot 'a2'; robots: a1, biped"),
+    ({"robot": "a1", "gait": "biped_walk"}, "gait 'biped_walk' is for robot 'biped', not 'a1'; leave robot out"),
 ])
 def test_gymnasium_make_keywords_are_checked_with_the_projects_errors(keywords: dict, message: str) -> None:
     from repro.errors import ReproError
@@ -203,6 +206,6 @@ def test_gymnasium_make_keywords_are_checked_with_the_projects_errors(keywords: 
 def test_every_way_of_giving_k_b_that_means_a_number_per_joint_works(k_b: object) -> None:
     env = gym.make("repro/Biped-v0", k_b=k_b)
     try:
-        assert np.allclose(env.unwrapped.actions.k_b / env.unwrapped.gait.feedback_weights, float(np.ravel(k_b)[0]))
+        assert np.allclose(env.unwrapped.actions.gain / env.unwrapped.gait.feedback_weights, float(np.ravel(k_b)[0]))
     finally:
         env.close()

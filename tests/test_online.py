@@ -12,7 +12,8 @@ import pytest
 from repro.errors import ReproError
 from repro.harness.cache import run_dir
 from repro.harness.spec import expand, load_spec
-from repro.sim.env import InstructionEnv, joint_ratios, swinging
+from repro.sim.env import InstructionEnv, swinging
+from repro.sim.robots import joint_ratios
 from repro.sim.online import OnlineEnv, Schedule
 from repro.sim.rewards import RewardInputs, leg_sweep, load_mix, yaw_rate_left
 from repro.sim.robots import CONTROL_DT_S, load_robot

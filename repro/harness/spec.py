@@ -17,6 +17,7 @@ from pydantic import (
     BeforeValidator,
     ConfigDict,
     Field,
+    PlainValidator,
     ValidationInfo,
     create_model,
     model_validator,
@@ -28,7 +29,7 @@ from repro.errors import ReproError
 from repro.files import MAX_TIMESTEPS, safe_name
 from repro.schema import Table, Text, Within, load_table, one_of
 from repro.settings import RunSettings
-from repro.sim.action import ACTION_ORIGINS, K_B_RANGE, OBSERVATIONS
+from repro.sim.action import ACTION_ORIGINS, K_B_RANGE, OBSERVATIONS, feedback_ratio
 from repro.sim.action import METHODS as ACTION_METHODS
 from repro.tomlfile import closest, read_toml
 
@@ -186,15 +187,13 @@ def _profile(name: str) -> str:
 
 
 def _joint_or_kind(name: str, info: ValidationInfo) -> str:
-    """A joint kind (hip_roll: every leg's) or a joint name of the spec's robot (repro.sim.env.joint_ratios)."""
-    from repro.sim.env import joint_kind
+    """A joint kind (hip_roll: every leg's) or a joint name of the spec's robot (repro.sim.robots.joint_ratios)."""
     from repro.sim.robots import load_robot
 
     robot = info.context.get("robot")
     if robot is None:  # the robot is wrong, and said so
         return name
-    names = load_robot(robot).joint_names
-    return one_of(name, [*dict.fromkeys(joint_kind(n) for n in names), *names], f"joint kinds and joints of robot '{robot}'")
+    return one_of(name, load_robot(robot).joint_keys, f"joint kinds and joints of robot '{robot}'")
 
 
 def _some(what: str | Callable[[], str]) -> BeforeValidator:
@@ -227,7 +226,7 @@ RunNamePart = Annotated[str, AfterValidator(_run_name_part)]
 Robot = Annotated[str, AfterValidator(_robot)]
 Gait = Annotated[str, AfterValidator(_gait)]
 Mix = Annotated[str, AfterValidator(_mix)]
-KbValue = Annotated[float, Within(*K_B_RANGE)]
+KbValue = Annotated[float, PlainValidator(feedback_ratio)]
 Seeds = Annotated[int, Within(1, MAX_SEEDS)]
 Steps = Annotated[int, Within(1, MAX_TIMESTEPS)]
 JointRatios = Annotated[dict[Annotated[str, AfterValidator(_joint_or_kind)], KbValue], _some(

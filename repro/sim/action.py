@@ -5,9 +5,13 @@ IML / IML-RO:  a = a_fb                    (feedforward only in the mimic reward
 INL / INL-RO:  a = a_ff + k_b * a_fb       (k_b scalar or per joint, in [0, 2])
 "-RO" adds theta_ref to the observation (Eq. 5). a_fb is the low-pass filtered actor output (Eq. 6),
 reset to 0 at every episode start; the saturated action maps to the commanded angle (Eq. 8).
+Names: a feedback ratio (k_b) is what a run sets, one number or one per joint; the gain per joint
+is what multiplies a_fb here: the ratios for INL, 1 for IML, whose action is a_fb itself.
 """
 
+import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -22,6 +26,7 @@ FILTER_KEEP = 0.9  # Eq. (6): a_fb = 0.9 a_fb_last + 0.1 a_nn
 ACTION_ORIGINS = ("range_middle", "reset_pose")
 OBSERVATIONS = ("paper", "onboard")  # Eq. (4) as in Secs. IV-V; Sec. VI's for the real robot (roll, pitch, no linear velocity)
 K_B_RANGE = (0.0, 2.0)  # paper Sec. IV.C: a_ff and a_fb are both in [-1, 1], so k_b in [0, 2]
+K_B_ALLOWED = f"a finite number in [{K_B_RANGE[0]}, {K_B_RANGE[1]}] (paper Eq. 7)"
 
 
 @dataclass(frozen=True)
@@ -47,24 +52,41 @@ def get_method(name: str) -> Method:
     return METHODS[name]
 
 
-def feedback_gain(method: Method, k_b: float | np.ndarray, n_joints: int) -> np.ndarray:
-    """Per-joint k_b of Eq. (7); IML's action is a_fb itself, i.e. gain 1."""
-    gain = np.broadcast_to(np.asarray(k_b, dtype=float), (n_joints,)).copy() if method.uses_feedforward else np.ones(n_joints)
-    low, high = K_B_RANGE
-    bad = [float(g) for g in gain if not (np.isfinite(g) and low <= g <= high)]
-    if bad:  # named by value, not as the per-joint array the env hands in
-        shown = ", ".join(f"{b:g}" for b in dict.fromkeys(bad))
-        raise ReproError(f"k_b = {shown} is outside the allowed range [0, 2] (paper Eq. 7)")
+def feedback_ratio(value: Any) -> float:
+    """`value` as a feedback ratio k_b of Eq. (7): a real number (not a bool, not a string) in K_B_RANGE;
+    else ValueError saying what is allowed. The one statement of the range: specs, the env's keywords
+    and the gains below all check with it."""
+    real = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+    try:  # a whole number beyond float's range is no finite number
+        number = float(value) if real else math.nan
+    except OverflowError:
+        number = math.inf
+    if not (math.isfinite(number) and K_B_RANGE[0] <= number <= K_B_RANGE[1]):
+        raise ValueError(K_B_ALLOWED)
+    return number
+
+
+def feedback_gain(method: Method, ratios: float | np.ndarray, n_joints: int) -> np.ndarray:
+    """The gain per joint that multiplies a_fb (Eq. 7): the feedback ratios for INL, each in K_B_RANGE;
+    1 for IML, whose action is a_fb itself (its ratios play no part)."""
+    if not method.uses_feedforward:
+        return np.ones(n_joints)
+    gain = np.broadcast_to(np.asarray(ratios, dtype=float), (n_joints,)).copy()
+    for value in dict.fromkeys(gain.tolist()):  # named by value, not as the per-joint array the env hands in
+        try:
+            feedback_ratio(value)
+        except ValueError:
+            raise ReproError(f"k_b = {value:g}; allowed: {K_B_ALLOWED}") from None
     return gain
 
 
 class ActionPath:
     """Stateful Eqs. (6)-(8): call `reset()` at episode start, `step()` once per control step."""
 
-    def __init__(self, method: Method, k_b: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+    def __init__(self, method: Method, gain: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                  origin: np.ndarray | None = None) -> None:
         self.method = method
-        self.k_b = k_b
+        self.gain = gain  # per joint, on a_fb (feedback_gain)
         self.lower = lower
         self.upper = upper
         self.a_fb = np.zeros_like(lower)
@@ -76,6 +98,6 @@ class ActionPath:
     def step(self, a_nn: np.ndarray, a_ff: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Filter the actor output, combine with the feedforward; returns (saturated a, theta_cmd)."""
         self.a_fb = FILTER_KEEP * self.a_fb + (1.0 - FILTER_KEEP) * np.clip(a_nn, -1.0, 1.0)
-        a = self.k_b * self.a_fb + (a_ff if self.method.uses_feedforward else self.origin)
+        a = self.gain * self.a_fb + (a_ff if self.method.uses_feedforward else self.origin)
         a = np.clip(a, -1.0, 1.0)
         return a, action_to_angle(a, self.lower, self.upper)

@@ -6,9 +6,15 @@ velocities (rad/s) = 34 values; the "-RO" methods append theta_ref (rad) (Eq. 5)
 "onboard" observation (paper Sec. VI, what the real robot measures well) drops the linear velocity
 and replaces the quaternion by body roll and pitch (rad), so that it reads the same whatever the
 heading: 29 values (41 with theta_ref).
-Feedback ratios: k_b (scalar or per joint) and, on top, `k_b_joints` = {joint kind or joint name:
-ratio}; a joint's kind is its name after the leg prefix (FR_hip_roll: hip_roll), so
-{"hip_roll": 0.15} sets every hip roll joint (paper Sec. VI.B) and a joint name wins over its kind.
+Feedback ratios: `k_b` (one number, or one per joint) and, over it, `k_b_joints` = {joint kind or
+joint name: ratio}; a joint's kind is its name after the leg prefix (FR_hip_roll: hip_roll), so
+{"hip_roll": 0.15} sets every hip roll joint (paper Sec. VI.B) and a joint name wins over its kind
+(repro.sim.robots.joint_ratios). The gain per joint on a_fb is those ratios times the gait's
+feedback weights for INL, 1 for IML (repro.sim.action.feedback_gain).
+Robot: the gait's (every gait is written for one robot, repro/data/gaits/); `robot`, if given, must
+be that one. The registered ids `repro/A1-v0` and `repro/Biped-v0` differ only in what they make
+without a gait: a1_stepping and biped_stepping, or, with `robot=NAME`, NAME_stepping; a gait of any
+robot of repro/data/robots/ is made under either id (make_a1).
 Action: the actor output a_nn in [-1, 1]^12 (clipped). Episodes start at rest in the gait's first
 reference pose (the zero pose for most gaits; the bound's crouch), feet on the ground;
 they terminate when |pitch| or |roll| exceeds 10 deg (or on a numerical blow-up, flagged in
@@ -27,11 +33,19 @@ import pybullet as p
 from repro import MAX_EPISODE_STEPS
 from repro.errors import ReproError
 from repro.tomlfile import closest
-from repro.sim.action import ACTION_ORIGINS, K_B_RANGE, OBSERVATIONS, ActionPath, feedback_gain, get_method
-from repro.sim.feedforward import Gait, angle_to_action, load_gait
+from repro.sim.action import (
+    ACTION_ORIGINS,
+    K_B_ALLOWED,
+    OBSERVATIONS,
+    ActionPath,
+    feedback_gain,
+    feedback_ratio,
+    get_method,
+)
+from repro.sim.feedforward import Gait, angle_to_action, gait_names, load_gait
 from repro.sim.physics import Simulation
 from repro.sim.rewards import RewardInputs, load_mix
-from repro.sim.robots import CONTROL_DT_S, Robot, load_robot
+from repro.sim.robots import CONTROL_DT_S, Robot, joint_ratios, load_robot, robot_names
 
 FALL_DEG = 10.0
 # Beyond these the simulation has blown up; no gait of either robot comes near them.
@@ -76,37 +90,19 @@ def check_keywords(keywords: dict[str, Any]) -> None:
         raise ReproError(f"max_steps = {steps!r}; allowed: None or a whole number in [1, {MAX_STEPS_LIMIT}]")
     k_b = keywords["k_b"]
     values = list(k_b) if isinstance(k_b, (list, tuple, np.ndarray)) else [k_b]
-    low, high = K_B_RANGE
     if not values or (isinstance(k_b, np.ndarray) and k_b.ndim != 1):
-        raise ReproError(f"k_b = {k_b!r}; allowed: a number in [{low:g}, {high:g}] or a list of one per joint")
-    for value in values:  # its range is feedback_gain's to check (Eq. 7; IML uses no k_b)
+        raise ReproError(f"k_b = {k_b!r}; allowed: {K_B_ALLOWED}, or a list of one per joint")
+    for value in values:  # its range is feedback_gain's to check (IML's gain is 1 whatever its k_b)
         _number("k_b", value, -np.inf, np.inf)
     table = keywords["k_b_joints"]
     if table is not None and not isinstance(table, dict):
         raise ReproError(f"k_b_joints = {table!r}; allowed: None or a dict of joint kind or joint name -> ratio")
     for key, value in (table or {}).items():
         _name("a key of k_b_joints", key)
-        _number(f"k_b_joints[{key!r}]", value, low, high)
-
-
-def joint_kind(name: str) -> str:
-    """FR_hip_roll -> hip_roll: what a joint is, without which leg it belongs to."""
-    return name.split("_", 1)[-1]
-
-
-def joint_ratios(robot: Robot, k_b: float | list[float], k_b_joints: dict[str, float] | None) -> np.ndarray:
-    """Per-joint k_b: `k_b` broadcast, then each joint kind of `k_b_joints`, then each joint name of it."""
-    ratios = np.broadcast_to(np.asarray(k_b, dtype=float), (robot.n_joints,)).copy()
-    table = k_b_joints or {}
-    kinds = tuple(dict.fromkeys(joint_kind(name) for name in robot.joint_names))
-    for key in table:
-        if key not in kinds and key not in robot.joint_names:
-            names = [*kinds, *robot.joint_names]
-            raise ReproError(f"k_b_joints: robot '{robot.name}' has no joint or joint kind '{key}'{closest(key, names)}; "
-                             f"allowed: {', '.join(names)}")
-    for j, name in enumerate(robot.joint_names):
-        ratios[j] = table.get(name, table.get(joint_kind(name), ratios[j]))
-    return ratios
+        try:
+            feedback_ratio(value)
+        except ValueError:
+            raise ReproError(f"k_b_joints[{key!r}] = {value!r}; allowed: {K_B_ALLOWED}") from None
 
 
 def legs(robot: Robot) -> tuple[tuple[str, int, int], ...]:
@@ -171,7 +167,9 @@ class InstructionEnv(gym.Env):
         self.render_mode = render_mode
         self.gait = load_gait(gait)
         if robot is not None and robot != self.gait.robot:
-            raise ReproError(f"gait '{gait}' is for robot '{self.gait.robot}', not '{robot}'")
+            mine = [g for g in gait_names() if robot in robot_names() and load_gait(g).robot == robot]
+            raise ReproError(f"gait '{gait}' is for robot '{self.gait.robot}', not '{robot}'; leave robot out (the "
+                             f"robot follows the gait) or pass a gait of '{robot}'{': ' + ', '.join(mine) if mine else ''}")
         self.robot = load_robot(self.gait.robot)
         self.method = get_method(method)
         self.reward_mix = load_mix(reward or self.gait.reward)
@@ -187,9 +185,9 @@ class InstructionEnv(gym.Env):
         if isinstance(k_b, (list, tuple, np.ndarray)) and len(k_b) not in (1, n):
             raise ReproError(f"k_b has {len(k_b)} values; allowed: one number, or one per joint of robot "
                              f"'{self.robot.name}' ({n}: {', '.join(self.robot.joint_names)})")
-        k_b_joint = feedback_gain(self.method, joint_ratios(self.robot, k_b, k_b_joints), n)
+        gain = feedback_gain(self.method, joint_ratios(self.robot, k_b, k_b_joints), n)
         if self.method.uses_feedforward:
-            k_b_joint = k_b_joint * self.gait.feedback_weights
+            gain = gain * self.gait.feedback_weights
         # theta_ref of every step of an episode, computed once: each step needs it twice (its own
         # feedforward, the next observation's), ~10 % of a training step when evaluated each time
         table_steps = MAX_EPISODE_STEPS if max_steps is None else max_steps
@@ -199,7 +197,7 @@ class InstructionEnv(gym.Env):
         self._knee = [knee for _, _, knee in self.legs]
         self._swing_table = swinging(self.gait, self.robot, np.arange(table_steps + 1) * CONTROL_DT_S, period_scale)
         self._leg_angle = np.zeros(len(self.legs))
-        self.actions = ActionPath(self.method, k_b_joint, self.robot.lower_rad, self.robot.upper_rad,
+        self.actions = ActionPath(self.method, gain, self.robot.lower_rad, self.robot.upper_rad,
                                   self._action_origin(action_origin))
         self._heading_deg = 0.0
         self.sim = Simulation(self.robot, fixed_base=fixed_base, start_pose_rad=self._reference(0))
@@ -356,26 +354,37 @@ class InstructionEnv(gym.Env):
         self.sim.close()
 
 
-def make_a1(gait: str | None = None, max_steps: int | None = None, **kwargs: Any) -> InstructionEnv:
-    """Entry point of repro/A1-v0 (registered in repro/__init__.py; default gait a1_stepping):
-    InstructionEnv's keywords. Its episodes end by the TimeLimit of the registered max_episode_steps
-    alone, so `gymnasium.make(..., max_episode_steps=N)` sets their length; max_steps adds the env's own."""
-    _known(kwargs)
-    return InstructionEnv(gait=gait or "a1_stepping", robot="a1", max_steps=max_steps, **kwargs)
+def make_a1(gait: str | None = None, max_steps: int | None = None, robot: str | None = None,
+            **kwargs: Any) -> InstructionEnv:
+    """Entry point of repro/A1-v0 (registered in repro/__init__.py): InstructionEnv's keywords. The robot
+    follows the gait; without a gait, `robot`'s stepping gait (default a1). Its episodes end by the
+    TimeLimit of the registered max_episode_steps alone, so `gymnasium.make(..., max_episode_steps=N)`
+    sets their length; max_steps adds the env's own."""
+    return _registered("a1", gait, max_steps, robot, kwargs)
 
 
-def make_biped(gait: str | None = None, max_steps: int | None = None, **kwargs: Any) -> InstructionEnv:
-    """Entry point of repro/Biped-v0 (default gait biped_stepping), as make_a1."""
-    _known(kwargs)
-    return InstructionEnv(gait=gait or "biped_stepping", robot="biped", max_steps=max_steps, **kwargs)
+def make_biped(gait: str | None = None, max_steps: int | None = None, robot: str | None = None,
+               **kwargs: Any) -> InstructionEnv:
+    """Entry point of repro/Biped-v0: as make_a1, default robot biped."""
+    return _registered("biped", gait, max_steps, robot, kwargs)
 
 
-def _known(kwargs: dict[str, Any]) -> None:
-    """Only InstructionEnv's own keywords (a typo is named with the closest one, not a TypeError)."""
+def _registered(default_robot: str, gait: str | None, max_steps: int | None, robot: str | None,
+                kwargs: dict[str, Any]) -> InstructionEnv:
+    """A registered id's env: only InstructionEnv's own keywords (a typo is named with the closest one,
+    not a TypeError); without a gait, the stepping gait of `robot` (or of the id's robot)."""
     import inspect
 
-    allowed = [name for name in inspect.signature(InstructionEnv).parameters if name not in ("robot", "max_steps")]
+    allowed = [name for name in inspect.signature(InstructionEnv).parameters if name not in ("gait", "max_steps")]
     for key in kwargs:
         if key not in allowed:
             raise ReproError(f"unknown keyword {key!r}{closest(str(key), allowed)}; allowed: gait, max_steps, "
-                             f"{', '.join(a for a in allowed if a != 'gait')}")
+                             f"{', '.join(allowed)}")
+    if gait is None:
+        _name("robot", robot, optional=True)
+        gait = f"{robot or default_robot}_stepping"
+        if robot is not None and gait not in gait_names():
+            load_robot(robot)  # an unknown robot: named with the robots there are
+            raise ReproError(f"robot '{robot}' has no gait '{gait}' to make without a gait; pass gait=, one of "
+                             f"{', '.join(g for g in gait_names() if load_gait(g).robot == robot)}")
+    return InstructionEnv(gait=gait, max_steps=max_steps, robot=robot, **kwargs)

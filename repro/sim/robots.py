@@ -62,6 +62,17 @@ class Robot:
         """Physics steps per 10 ms control step."""
         return int(round(CONTROL_DT_S / self.physics_dt_s))
 
+    @property
+    def joint_kinds(self) -> tuple[str, ...]:
+        """Each kind of joint once, in joint order (A1: hip_roll, hip_pitch, knee)."""
+        return tuple(dict.fromkeys(joint_kind(name) for name in self.joint_names))
+
+    @property
+    def joint_keys(self) -> tuple[str, ...]:
+        """What a table of per-joint feedback ratios (k_b_joints) may name: each joint kind, which sets
+        that joint of every leg, then each joint name, which sets one joint and wins over its kind."""
+        return (*self.joint_kinds, *self.joint_names)
+
     def joint_index(self, joint: str) -> int:
         try:
             return self.joint_names.index(joint)
@@ -70,6 +81,25 @@ class Robot:
                 f"robot '{self.name}' has no joint '{joint}'{closest(joint, self.joint_names)}; "
                 f"joints: {', '.join(self.joint_names)}"
             ) from None
+
+
+def joint_kind(name: str) -> str:
+    """FR_hip_roll -> hip_roll: what a joint is, without which leg it belongs to."""
+    return name.split("_", 1)[-1]
+
+
+def joint_ratios(robot: Robot, k_b: float | list[float], k_b_joints: dict[str, float] | None) -> np.ndarray:
+    """The feedback ratio of each joint: `k_b` (one number or one per joint) broadcast, then each joint
+    kind of `k_b_joints`, then each joint name of it; a key that is neither is a ReproError."""
+    ratios = np.broadcast_to(np.asarray(k_b, dtype=float), (robot.n_joints,)).copy()
+    table = k_b_joints or {}
+    for key in table:
+        if key not in robot.joint_keys:
+            raise ReproError(f"k_b_joints: robot '{robot.name}' has no joint or joint kind '{key}'"
+                             f"{closest(key, robot.joint_keys)}; allowed: {', '.join(robot.joint_keys)}")
+    for j, name in enumerate(robot.joint_names):
+        ratios[j] = table.get(name, table.get(joint_kind(name), ratios[j]))
+    return ratios
 
 
 def robot_names() -> list[str]:
