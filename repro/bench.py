@@ -1,7 +1,7 @@
 """`repro bench`: physics, env and training throughput for both robots, measured side by side.
 
 1. physics: raw `stepSimulation` calls/s at the robot's physics step (robot standing, one process);
-2. env: InstructionEnv steps/s with random actions drawn as the untrained policy draws them
+2. env: steps/s of the env phase 3 trains in, with random actions drawn as the untrained policy draws them
    (Gaussian, the initial std of repro/data/ppo.toml), one process per core, summed over the cores;
    uniform actions would make the robot fall within ~20 steps and time mostly falls and resets,
    which training does not see;
@@ -37,6 +37,7 @@ from repro.files import atomic_write_text, csv_text, read_curve
 from repro.harness.cache import library_versions
 from repro.harness.spec import PPO_CHOICES, load_ppo_defaults
 from repro.harness.worker import git_state, single_torch_thread, worker_pool
+from repro.settings import RunSettings
 
 ROBOT_FIGURES = {"a1": "fig6", "biped": "fig5"}  # the stepping figures: INL run of each robot
 
@@ -59,12 +60,19 @@ def physics_rate(robot_name: str, seconds: float) -> float:
     return rate
 
 
+def _bench_run(robot_name: str) -> RunSettings:
+    """The run both the env and the training phases measure: the robot's stepping figure's INL run."""
+    from repro.harness.spec import expand, load_spec
+
+    return next(c for c in expand(load_spec(ROBOT_FIGURES[robot_name])) if c.method == "INL")
+
+
 def _env_worker(robot_name: str, seconds: float) -> tuple[int, float]:
     single_torch_thread()
     from repro.harness.spec import load_ppo_defaults
-    from repro.sim.env import InstructionEnv
+    from repro.sim.build import make_env
 
-    env = InstructionEnv(f"{robot_name}_stepping", method="INL", k_b=0.5)
+    env = make_env(_bench_run(robot_name))  # the env the training phase trains in
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     std = float(np.exp(load_ppo_defaults()["log_std_init"]))
@@ -94,15 +102,13 @@ def _time_calls(owner: type, method: str, totals: dict[str, float]) -> None:
 def _train_worker(robot_name: str, iterations: int, seed: int, precision: str) -> tuple[int, float, float, float]:
     """Steps, wall seconds, and the seconds spent in env.step and in PPO's update within them."""
     single_torch_thread()
-    from repro.harness.spec import expand, load_spec
     from repro.rl.train import InstructionPPO, train
     from repro.sim.env import InstructionEnv
 
     totals = {"step": 0.0, "train": 0.0}
     _time_calls(InstructionEnv, "step", totals)
     _time_calls(InstructionPPO, "train", totals)
-    config = next(c for c in expand(load_spec(ROBOT_FIGURES[robot_name])) if c.method == "INL")
-    config = dataclasses.replace(config, seed=seed, steps=iterations * int(config.ppo["buffer_size"]),
+    config = dataclasses.replace(_bench_run(robot_name), seed=seed, steps=iterations * int(config.ppo["buffer_size"]),
                                  ppo={**config.ppo, "matmul_precision": precision})
     with tempfile.TemporaryDirectory() as tmp:
         train(config, Path(tmp))

@@ -42,17 +42,21 @@ def test_noise_explores_like_the_untrained_policy_and_is_seeded() -> None:
 def test_run_settings_come_from_the_run_folder_config(tmp_path: Path) -> None:
     policy = tmp_path / "policy.zip"
     policy.write_bytes(b"")
-    assert run_settings("biped_walk", policy) == {"method": "INL", "k_b": 0.5, "reward": None,
-                                                  "action_origin": "range_middle", "observation": "paper",
-                                                  "k_b_joints": {}}  # no config.json
-    (tmp_path / "config.json").write_text(json.dumps({"key": "k", "config": {
-        "gait": "biped_walk", "method": "IML", "k_b": 1.0, "reward": "walk", "seed": 2}}))
-    assert run_settings("biped_walk", policy) == {"method": "IML", "k_b": 1.0, "reward": "walk",
-                                                  "action_origin": "range_middle", "observation": "paper",
-                                                  "k_b_joints": {}}  # a run from before the options
-    (tmp_path / "config.json").write_text(json.dumps({"key": "k", "config": {
-        "gait": "biped_walk", "method": "IML", "k_b": 1.0, "reward": "walk", "action_origin": "reset_pose"}}))
-    assert run_settings("biped_walk", policy)["action_origin"] == "reset_pose"
+    assert run_settings("biped_walk", policy) is None  # no config.json: replayed as an untrained INL policy
+    assert run_settings("biped_walk", None) is None
+    run = {"figure": "figx", "name": "IML_biped_walk_s2", "robot": "biped", "gait": "biped_walk", "method": "IML",
+           "k_b": 1.0, "reward": "walk", "steps": 2048, "seed": 2, "ppo": {}, "smoke": False, "checkpoint_every": 1024}
+    (tmp_path / "config.json").write_text(json.dumps({"key": "k", "config": run}))
+    settings = run_settings("biped_walk", policy)  # a run from before the options: their defaults
+    assert (settings.method, settings.k_b, settings.reward, settings.seed) == ("IML", 1.0, "walk", 2)
+    assert (settings.action_origin, settings.observation, settings.k_b_joints) == ("range_middle", "paper", {})
+    (tmp_path / "config.json").write_text(json.dumps({"key": "k", "config": {**run, "action_origin": "reset_pose"}}))
+    assert run_settings("biped_walk", policy).action_origin == "reset_pose"
+    with pytest.raises(ReproError, match="key 'gait' = 'biped_walk': this policy was trained for another gait"):
+        run_settings("biped_stand", policy)
+    (tmp_path / "config.json").write_text(json.dumps({"key": "k", "config": {**run, "colour": "red"}}))
+    with pytest.raises(ReproError, match=r"config.json: key 'config' is not the settings of a run: .*'colour'"):
+        run_settings("biped_walk", policy)
     (tmp_path / "config.json").write_text(json.dumps({"method": "IML"}))
     with pytest.raises(ReproError, match="key 'config' is missing or not a table"):
         run_settings("biped_walk", policy)
@@ -84,7 +88,7 @@ def test_cli_names_the_untrained_policys_bound(repro) -> None:
     (["evaluate", "biped_walk", "--episodes", "0"], "argument --episodes: must be a whole number >= 1"),
     (["evaluate", "biped_walk", "--std", "0.05"], "--std 0.05 is the untrained policy's exploration noise: it needs --noise"),
     (["evaluate", "biped_walk", "--kb", "0.1"], "--kb 0.1 is the untrained policy's feedback bound: it needs --noise"),
-    (["evaluate", "biped_walk", "--noise", "--kb", "2.5"], "k_b = 2.5 is outside the allowed range [0, 2] (paper Eq. 7)"),
+    (["evaluate", "biped_walk", "--noise", "--kb", "2.5"], "k_b = 2.5; allowed: a finite number in [0.0, 2.0] (paper Eq. 7)"),
 ])
 def test_cli_bad_input_exits_2_without_a_traceback(args: list[str], message: str, repro) -> None:
     done = repro(*args)

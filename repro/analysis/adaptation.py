@@ -54,11 +54,10 @@ class Episode:
 def evaluate(policy, config: RunSettings, knob: str, factor: float, steps: int) -> Episode:
     """One deterministic episode of `policy` with the feedforward knob scaled by `factor`."""
     from repro.analysis.evaluate import run_episode
-    from repro.sim.env import InstructionEnv
+    from repro.sim.build import make_env
 
     scale = {"period_scale": factor} if knob == "period" else {"amplitude_scale": factor}
-    env = InstructionEnv(config.gait, method=config.method, k_b=config.k_b, reward=config.reward, max_steps=steps,
-                         action_origin=config.action_origin, **scale)
+    env = make_env(config, max_steps=steps, **scale)
     try:
         played = run_episode(env, lambda obs: policy.predict(obs, deterministic=True)[0], seed=0)
     finally:

@@ -1,7 +1,7 @@
 """`repro evaluate`: what one episode of a gait earns, term by term, with or without a policy.
 
 The training curves say how the return moved; this says why. It replays a gait (its feedforward
-alone, or a trained policy.zip with the method and k_b of its run) and prints each episode's
+alone, or a trained policy.zip in the env of its run) and prints each episode's
 length, whether it fell, its return split into the reward terms, and the distance walked.
 `noise` draws actions as training explores (the policy's own Gaussian; without a policy, the
 untrained policy's: INL at k_b 0.5 or `k_b`, feedback of mean 0 and the initial std of
@@ -17,11 +17,10 @@ import numpy as np
 
 from repro.analysis.measures import Trajectory, measure_all
 from repro.errors import ReproError
-from repro.rl.policy import DEFAULT_RUN, load_policy, run_settings
+from repro.rl.policy import UNTRAINED, load_policy, run_settings
+from repro.sim.build import gait_env, make_env
 from repro.sim.env import InstructionEnv
 from repro.sim.robots import CONTROL_DT_S
-
-UNTRAINED = DEFAULT_RUN  # --noise without a policy: INL at k_b 0.5, as every INL run starts
 
 
 @dataclass(frozen=True)
@@ -93,14 +92,17 @@ def evaluate(gait: str, policy: Path | None = None, episodes: int = 1, noise: bo
         if value is not None and (policy is not None or not noise):
             raise ReproError(f"{flag} {value:g} is the untrained policy's {why}: it needs --noise and no --policy "
                              "(a trained policy explores with its own std, within its run's k_b)")
-    settings = run_settings(gait, policy) if policy is not None or not noise else {
-        **UNTRAINED, **({"k_b": k_b} if k_b is not None else {})}
-    env = InstructionEnv(gait, method=settings["method"], k_b=settings["k_b"], reward=settings["reward"],
-                         action_origin=settings.get("action_origin", "range_middle"),
-                         **({"max_steps": max_steps} if max_steps else {}))
+    run = run_settings(gait, policy)
+    overrides = {"max_steps": max_steps} if max_steps else {}
+    if run is not None:
+        env = make_env(run, **overrides)
+    elif policy is not None or noise:
+        env = gait_env(gait, **{**UNTRAINED, **({"k_b": k_b} if k_b is not None else {})}, **overrides)
+    else:
+        env = gait_env(gait, **overrides)  # the feedforward alone
     try:
         if policy is not None:
-            model = load_policy(policy, env, settings["method"])
+            model = load_policy(policy, env)
             model.set_random_seed(0)
 
             def act(obs: np.ndarray) -> np.ndarray:

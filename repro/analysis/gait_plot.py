@@ -61,14 +61,12 @@ class HungRun:
 
 def run_hung(name: str, cycles: float = 2.0) -> HungRun:
     """Play gait `name` with k_b = 0 on the hung robot: settle, then `cycles` cycles."""
-    from repro.sim.env import (
-        InstructionEnv,  # local: listing gaits must not start the simulator
-    )
+    from repro.sim.build import gait_env  # local: listing gaits must not start the simulator
 
     gait = load_gait(name)
     settle = int(round(settle_s(gait) / CONTROL_DT_S))
     n_steps = settle + int(round(cycles * gait.period_s / CONTROL_DT_S))
-    env = InstructionEnv(name, k_b=0.0, fixed_base=True, max_steps=n_steps)
+    env = gait_env(name, fixed_base=True, max_steps=n_steps)
     try:
         _, info = env.reset(seed=0)
         zero_action = np.zeros(env.action_space.shape)

@@ -4,8 +4,8 @@ Side view from the camera the env's rgb_array mode uses (repro.sim.camera: PyBul
 DIRECT mode, no display needed; ~40 ms a frame, so never on the training path). Files go to
 paper_figures/ (REPRO_FIGURES) unless `out` says where, never to the current directory.
 Without a policy the robot plays the feedforward alone (k_b = 0); with a policy.zip it plays the
-PPO policy's deterministic actions with the method and k_b of the run's config.json (INL, k_b 0.5
-if there is none). The filmstrip starts after the gait has settled (the
+PPO policy's deterministic actions in the env of the run's config.json (INL, k_b 0.5 if there is
+none). The filmstrip starts after the gait has settled (the
 same settle as the hung-robot checks) and spans one cycle, or `seconds` (an online policy's turn or
 walk shows over an episode, 3.3 s); the animation covers the whole run. Captions give the time, the
 heading (yaw) and the distance from the start.
@@ -22,9 +22,9 @@ from repro import paths
 from repro.analysis.gait_plot import settle_s
 from repro.errors import ReproError
 from repro.files import atomic_output
-from repro.rl.policy import load_policy, run_settings
+from repro.rl.policy import UNTRAINED, load_policy, run_settings
+from repro.sim.build import gait_env, make_env
 from repro.sim.camera import FRAME_H, FRAME_W, Camera
-from repro.sim.env import InstructionEnv
 from repro.sim.feedforward import load_gait
 from repro.sim.robots import CONTROL_DT_S
 
@@ -98,11 +98,12 @@ def render(gait: str, policy: Path | None = None, out: Path | None = None, anima
     snap_steps = {settle + round(k * span / FILMSTRIP_FRAMES) for k in range(FILMSTRIP_FRAMES)}
     n_steps = settle + (max(ANIMATION_CYCLES * cycle, span) if animation else span)
 
-    env = InstructionEnv(gait, method=settings["method"], k_b=settings["k_b"], reward=settings["reward"],
-                         action_origin=settings["action_origin"], observation=settings["observation"],
-                         k_b_joints=settings["k_b_joints"], max_steps=n_steps + 1)
+    if settings is not None:
+        env = make_env(settings, max_steps=n_steps + 1)
+    else:  # the feedforward alone, or a policy.zip beside no config.json: as an untrained INL policy's
+        env = gait_env(gait, **({} if policy is None else UNTRAINED), max_steps=n_steps + 1)
     try:
-        model = None if policy is None else load_policy(policy, env, settings["method"])
+        model = None if policy is None else load_policy(policy, env)
         camera = Camera(env.sim)
         obs, info = env.reset(seed=0)
         start_xy = info["base_pos"][:2].copy()

@@ -73,9 +73,9 @@ def rollout(robot: str, method: str) -> dict[str, Any]:
     term and both flags, across terminations and resets (the env resets itself as a user's loop would).
     The digest and return go to goldens.json; `values` (each step's reward and observation norm) to
     the reference numbers that another environment is compared with."""
-    from repro.sim.env import InstructionEnv
+    from repro.sim.build import gait_env
 
-    env = InstructionEnv(gait=f"{robot}_stepping", method=method, k_b=0.5, robot=robot)
+    env = gait_env(f"{robot}_stepping", method=method, k_b=0.5)
     rng = np.random.default_rng(20261217)
     digest, total, terminations = Digest(), 0.0, 0
     rewards, obs_norms = [], []

@@ -40,8 +40,8 @@ from repro.files import (
     read_curve,
 )
 from repro.rl.train import InstructionPPO, build_model, check_finite, save_policy
-from repro.sim.env import InstructionEnv
-from repro.sim.online import OnlineEnv, Schedule, World
+from repro.sim import build
+from repro.sim.online import OnlineEnv, World
 from repro.sim.robots import CONTROL_DT_S
 
 # per episode, after the columns of every curve: its number, simulated minutes at its end (after its
@@ -55,9 +55,7 @@ COLUMNS = CURVE_COLUMNS + ONLINE_COLUMNS
 def make_online_env(config: Any) -> DummyVecEnv:
     """The run's one robot: an InstructionEnv without a step limit inside an OnlineEnv."""
     def one() -> OnlineEnv:
-        env = InstructionEnv(gait=config.gait, method=config.method, k_b=config.k_b, reward=config.reward,
-                             observation=config.observation, k_b_joints=config.k_b_joints, max_steps=None)
-        return OnlineEnv(env, Schedule(**config.online))
+        return build.make_online_env(config)
 
     return DummyVecEnv([one])
 

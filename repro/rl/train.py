@@ -41,6 +41,7 @@ from repro.files import (
     prune_checkpoints,
     read_curve,
 )
+from repro.sim import build
 from repro.sim.env import InstructionEnv
 
 ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "silu": torch.nn.SiLU, "elu": torch.nn.ELU}
@@ -262,9 +263,7 @@ def make_env(config: Any) -> DummyVecEnv:
 
     DummyVecEnv only holds them (SB3's learn() wants a VecEnv): InstructionPPO steps them itself."""
     def one() -> InstructionEnv:
-        return InstructionEnv(gait=config.gait, method=config.method, k_b=config.k_b, reward=config.reward,
-                              action_origin=config.action_origin, observation=config.observation,
-                              k_b_joints=config.k_b_joints)
+        return build.make_env(config)
 
     return DummyVecEnv([one for _ in range(int(config.ppo["n_envs"]))])
 
