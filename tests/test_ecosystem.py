@@ -88,6 +88,72 @@ def _wrappers(env: gym.Env) -> list[gym.Env]:
     return chain
 
 
+def _gait_of(robot: str) -> str:
+    """A gait of `robot` other than its stepping one (what make_* makes without a gait), if it has one."""
+    from repro.sim.feedforward import gait_names, load_gait
+
+    mine = [g for g in gait_names() if load_gait(g).robot == robot]
+    return next((g for g in mine if g != f"{robot}_stepping"), mine[0])
+
+
+@pytest.mark.parametrize("robot", ["a1", "biped", "light_biped", "narrow_biped", "narrow_torsion_biped",
+                                   "round_biped", "torsion_biped"])
+def test_gymnasium_make_reaches_every_robot_by_its_gait_or_by_robot(robot: str) -> None:
+    """The robot follows the gait, under either id; `robot=` alone makes that robot's stepping gait."""
+    from repro.sim.robots import load_robot, robot_names
+
+    assert robot in robot_names()
+    n_joints = load_robot(robot).n_joints
+    for env_id, keywords, gait in [("repro/Biped-v0", {"gait": _gait_of(robot)}, _gait_of(robot)),
+                                   ("repro/A1-v0", {"gait": _gait_of(robot), "robot": robot}, _gait_of(robot)),
+                                   ("repro/Biped-v0", {"robot": robot}, f"{robot}_stepping")]:
+        env = gym.make(env_id, **keywords)
+        try:
+            assert (env.unwrapped.robot.name, env.unwrapped.gait.name) == (robot, gait)
+            assert env.action_space.shape == (n_joints,) and env.reset(seed=0)[0].shape == (34,)
+            assert np.isfinite(env.step(np.zeros(n_joints, np.float32))[0]).all()
+            assert json.loads(env.spec.to_json())["kwargs"] == keywords  # what the zoo records and replays with
+        finally:
+            env.close()
+
+
+def test_a_gait_of_another_robot_than_robot_is_refused_with_the_gaits_robot_named() -> None:
+    with pytest.raises(ReproError, match="gait 'torsion_biped_walk' is for robot 'torsion_biped', not 'biped'; "
+                                         "leave robot out"):
+        gym.make("repro/Biped-v0", gait="torsion_biped_walk", robot="biped")
+
+
+def test_sb3_trains_ppo_on_the_adapted_robot_of_a_registered_id() -> None:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    envs = make_vec_env("repro/Biped-v0", n_envs=2, env_kwargs={"gait": "torsion_biped_walk"}, seed=0)
+    assert {robot.name for robot in envs.get_attr("robot")} == {"torsion_biped"}
+    model = PPO("MlpPolicy", envs, n_steps=32, batch_size=32, n_epochs=1, seed=0).learn(64)
+    assert model.num_timesteps == 64 and model.observation_space.shape == (34,)
+    envs.close()
+
+
+def test_rl_zoo3_env_kwargs_reach_the_adapted_robot() -> None:
+    """--env-kwargs as the zoo parses it (rl_zoo3.utils.StoreDict: key:python-literal) into gymnasium.make."""
+    import argparse
+
+    zoo_utils = pytest.importorskip("rl_zoo3.utils")
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--env-kwargs", type=str, nargs="+", action=zoo_utils.StoreDict)
+    for argv, robot in ((["--env-kwargs", "gait:'torsion_biped_walk'", "k_b:0.5"], "torsion_biped"),
+                        (["--env-kwargs", "robot:'narrow_torsion_biped'", "k_b_joints:{'hip_roll': 0.0}"],
+                         "narrow_torsion_biped")):
+        kwargs = parser.parse_args(argv).env_kwargs
+        env = gym.make("repro/Biped-v0", **kwargs)
+        try:
+            assert env.unwrapped.robot.name == robot
+            env.reset(seed=0)
+            env.step(np.zeros(env.action_space.shape, np.float32))
+        finally:
+            env.close()
+
+
 # --- rendering ----------------------------------------------------------------------------------
 
 def _robot_pixels(env: gym.Env, dx: float) -> np.ndarray:
