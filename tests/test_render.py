@@ -49,7 +49,8 @@ def test_policy_plays_with_its_run_config(tmp_path) -> None:
     # An untrained policy for INL-RO (46 observations): the config must switch the method, or it cannot load.
     PPO("MlpPolicy", InstructionEnv("a1_trot", method="INL-RO"), n_steps=64, batch_size=64,
         policy_kwargs={"net_arch": [8]}, device="cpu").save(tmp_path / "policy.zip")
-    run = {"gait": "a1_trot", "method": "INL-RO", "k_b": 0.5, "reward": "walk"}
+    run = {"figure": "figx", "name": "INL-RO_a1_trot_s0", "robot": "a1", "gait": "a1_trot", "method": "INL-RO",
+           "k_b": 0.5, "reward": "walk", "steps": 64, "seed": 0, "ppo": {}, "smoke": True, "checkpoint_every": 64}
     (tmp_path / "config.json").write_text(json.dumps({"key": "k", "config": run}))  # as a run folder holds it
     [png] = render("a1_trot", policy=tmp_path / "policy.zip", out=tmp_path / "p.png")
     assert Image.open(png).size == (FILMSTRIP_FRAMES * FRAME_W, FRAME_H + LABEL_PX)
