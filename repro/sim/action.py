@@ -5,8 +5,9 @@ IML / IML-RO:  a = a_fb                    (feedforward only in the mimic reward
 INL / INL-RO:  a = a_ff + k_b * a_fb       (k_b scalar or per joint, in [0, 2])
 "-RO" adds theta_ref to the observation (Eq. 5). a_fb is the low-pass filtered actor output (Eq. 6),
 reset to 0 at every episode start; the saturated action maps to the commanded angle (Eq. 8).
-Names: a feedback ratio (k_b) is what a run sets, one number or one per joint; the gain per joint
-is what multiplies a_fb here: the ratios for INL, 1 for IML, whose action is a_fb itself.
+Names: a feedback ratio (k_b) is what a run sets, one number or one per joint, some of them by joint
+kind or name (k_b_joints, repro.sim.robots.joint_ratios); the gain per joint is what multiplies a_fb
+here: the ratios (times the gait's feedback weights) for INL, 1 for IML, whose action is a_fb itself.
 """
 
 import math
