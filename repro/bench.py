@@ -108,7 +108,8 @@ def _train_worker(robot_name: str, iterations: int, seed: int, precision: str) -
     totals = {"step": 0.0, "train": 0.0}
     _time_calls(InstructionEnv, "step", totals)
     _time_calls(InstructionPPO, "train", totals)
-    config = dataclasses.replace(_bench_run(robot_name), seed=seed, steps=iterations * int(config.ppo["buffer_size"]),
+    config = _bench_run(robot_name)
+    config = dataclasses.replace(config, seed=seed, steps=iterations * int(config.ppo["buffer_size"]),
                                  ppo={**config.ppo, "matmul_precision": precision})
     with tempfile.TemporaryDirectory() as tmp:
         train(config, Path(tmp))
