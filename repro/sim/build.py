@@ -19,7 +19,8 @@ from repro.sim.online import OnlineEnv, Schedule
 EVALUATOR_KEYWORDS = ("max_steps", "render_mode", "period_scale", "amplitude_scale", "fixed_base")
 
 
-def _evaluator(overrides: dict[str, Any]) -> dict[str, Any]:
+def _evaluator_overrides(overrides: dict[str, Any]) -> dict[str, Any]:
+    """`overrides` if they are all EVALUATOR_KEYWORDS; a run's setting is a caller's bug (TypeError)."""
     for key in overrides:
         if key not in EVALUATOR_KEYWORDS:
             raise TypeError(f"{key!r} is a run's setting, not an evaluator's; allowed overrides: "
@@ -28,12 +29,12 @@ def _evaluator(overrides: dict[str, Any]) -> dict[str, Any]:
 
 
 def make_env(settings: RunSettings, **overrides: Any) -> InstructionEnv:
-    """The env `settings` trained in (an online run's, episodic, with the env's own step limit), with
-    `overrides` of EVALUATOR_KEYWORDS only."""
+    """The env `settings` trained in, with `overrides` of EVALUATOR_KEYWORDS only; for an online run,
+    its env played in episodes (an evaluator's look; make_online_env is the one it learned on)."""
     return InstructionEnv(gait=settings.gait, robot=settings.robot, method=settings.method, k_b=settings.k_b,
                           k_b_joints=settings.k_b_joints, reward=settings.reward,
                           action_origin=settings.action_origin, observation=settings.observation,
-                          **_evaluator(overrides))
+                          **_evaluator_overrides(overrides))
 
 
 def make_online_env(settings: RunSettings) -> OnlineEnv:
@@ -47,4 +48,4 @@ def make_online_env(settings: RunSettings) -> OnlineEnv:
 def gait_env(gait: str, method: str = "INL", k_b: float = 0.0, **overrides: Any) -> InstructionEnv:
     """A gait played without a run: the feedforward alone (k_b 0), or what an untrained policy of
     `method` meets; every other setting is InstructionEnv's default, which is every run's default."""
-    return InstructionEnv(gait=gait, method=method, k_b=k_b, **_evaluator(overrides))
+    return InstructionEnv(gait=gait, method=method, k_b=k_b, **_evaluator_overrides(overrides))
