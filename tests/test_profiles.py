@@ -5,7 +5,8 @@ from pathlib import Path
 import pytest
 
 from repro.errors import ReproError
-from repro.harness import spec as spec_module
+from repro import paths
+from repro.harness.spec import profiles as profiles_module
 from repro.harness.cache import run_dir, run_key
 from repro.harness.spec import expand, load_profiles, load_spec
 
@@ -25,7 +26,7 @@ walk = "walk_no_yaw"
 def trial_profile(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     path = tmp_path / "profiles.toml"
     path.write_text(TRIAL)
-    monkeypatch.setattr(spec_module, "PROFILES_FILE", path)
+    monkeypatch.setattr(profiles_module, "PROFILES_FILE", path)
     return path
 
 
@@ -62,7 +63,7 @@ def test_a_profile_runs_the_gait_it_declares_in_place_of_the_papers_on_that_gait
 
 def test_a_spec_may_name_its_profile_and_the_command_line_overrides_it(trial_profile: Path, tmp_path: Path) -> None:
     path = tmp_path / "mine.toml"
-    path.write_text('profile = "trial"\n' + (spec_module.paths.EXPERIMENTS_DIR / "fig5.toml").read_text())
+    path.write_text('profile = "trial"\n' + (paths.EXPERIMENTS_DIR / "fig5.toml").read_text())
     assert load_spec(str(path)).figure == "mine_trial"
     assert load_spec(str(path), "literal").figure == "mine"
 

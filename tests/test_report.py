@@ -366,12 +366,12 @@ def test_cli_report_fig_prints_a_study_curve_by_curve_against_the_first(repro, t
 def test_each_profile_with_runs_gets_its_own_verdicts(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """The literal runs reproduce claim 1; a profile whose runs were built against it does not,
     and REPORT.md and REPORT.csv say both, side by side; a profile without runs is left out."""
-    from repro.harness import spec as spec_module
+    from repro.harness.spec import profiles as profiles_module
 
     profiles = tmp_path / "profiles.toml"
     profiles.write_text('[literal]\ndescription = "the paper"\n\n[trial]\ndescription = "IML at the reset pose"\n'
                         'action_origin = "reset_pose"\n\n[unused]\ndescription = "never run"\n')
-    monkeypatch.setattr(spec_module, "PROFILES_FILE", profiles)
+    monkeypatch.setattr(profiles_module, "PROFILES_FILE", profiles)
     for figure in ("fig5", "fig6"):
         write_curves(figure, stepping(fail=False))
         for config in expand(load_spec(figure, "trial")):

@@ -152,7 +152,7 @@ def test_bad_spec_exits_2_with_a_message_naming_file_key_value_allowed(case: str
 
 def test_good_spec_is_accepted(tmp_path: Path) -> None:
     spec = load_spec(str(write(tmp_path, GOOD)))
-    assert spec.figure == "myfig" and spec.ppo["learning_rate"] == 1e-4
+    assert spec.figure == "myfig" and spec.ppo.learning_rate == 1e-4 and spec.settings()[0]["learning_rate"] == 1e-4
 
 
 def test_unknown_figure_suggests_the_closest(repro_main) -> None:

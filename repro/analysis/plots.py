@@ -322,9 +322,9 @@ def load_online(spec: Spec, smoke: bool) -> FigureOnline:
     """Every run of an online spec, complete seeds grouped by task, the others listed as missing."""
     configs = expand(spec, smoke=smoke)
     tasks, missing, commits, made_with = [], [], set(), set()
-    for task in spec.tasks:
+    for name, task in spec.tasks.items():
         seeds = []
-        for config in (c for c in configs if c.variant == task.name):
+        for config in (c for c in configs if c.variant == name):
             folder = result_dir(config)
             state = run_state(folder)
             seed = _online_seed(config, folder) if state.state == "done" else state.describe()
@@ -334,7 +334,7 @@ def load_online(spec: Spec, smoke: bool) -> FigureOnline:
             seeds.append(seed)
             commits.add(run_commit(folder) or "no meta.json")
             made_with.add(environment_label(folder))
-        tasks.append(OnlineTask(task.name, task.reward, tuple(seeds)))
+        tasks.append(OnlineTask(name, task.reward, tuple(seeds)))
     learn = configs[0].online
     episode_s = (learn["learn_steps"] + learn["update_steps"] + learn["recover_steps"]) * CONTROL_DT_S
     return FigureOnline(spec.figure, smoke, int(spec.plot.get("smoothing", 1)),
