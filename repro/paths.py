@@ -24,7 +24,7 @@ from repro.files import atomic_write_bytes
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 # Where the code is (a checkout when installed editable): only for the code's git commit in run
-# metadata and for `repro rekey`'s git history; never read for inputs nor written to.
+# metadata; never read for inputs nor written to.
 ROOT = PACKAGE_DIR.parent
 DATA_DIR = PACKAGE_DIR / "data"
 ROBOTS_DIR = DATA_DIR / "robots"

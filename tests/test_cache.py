@@ -169,37 +169,22 @@ def test_every_committed_run_of_the_current_behaviour_is_a_cache_hit_on_a_fresh_
         ["12 done", "12 done", "18 done"], listed
 
 
-def test_rekey_moves_a_run_of_the_legacy_code_and_nothing_else(tmp_path: Path, repro) -> None:
-    """`repro rekey`: a run keyed by source code at the legacy commit takes its behaviour-version key,
-    its curve and metadata byte for byte; a run of other code stays where it is, stale."""
-    from repro.harness import rekey
-
+def test_a_run_keyed_before_behaviour_versions_is_stale_with_that_reason(tmp_path: Path, repro) -> None:
+    """A folder whose config.json hashed the source code (no behaviour version) is never this
+    checkout's run: `repro status` shows it stale, saying why, and `repro rekey` no longer exists."""
     results = tmp_path / "results"
-    legacy, other = [], []
-    for code, kept in ((rekey.LEGACY_CODE, legacy), ("f" * 64, other)):
-        config = dataclasses.replace(CONFIG, seed=len(legacy) + len(other))
-        settings = {k: v for k, v in config.to_dict().items() if k not in cache.LABELS}
-        data = rekey._legacy_data_digest(config, rekey._file_now)
-        ingredients = {"config": settings, "code": code, "data": data, "versions": cache.library_versions()}
-        key = cache.hashlib.sha256(cache.canonical_json(ingredients).encode()).hexdigest()
-        folder = results / config.figure / f"{config.name}-{key[:12]}"
-        folder.mkdir(parents=True)
-        (folder / "config.json").write_text(json.dumps({"key": key, **ingredients, "config": config.to_dict()}))
-        (folder / "curve.csv").write_text(CURVE_HEADER + "1024,1.5,0.1,12.0,3,0,1.0,1000.0\n2048,1.5,0.1,12.0,3,0,2.0,1000.0\n")
-        (folder / "meta.json").write_text('{"status": "complete"}\n')
-        kept.append((folder, config))
-    result = repro("rekey", results=results)
-    assert result.returncode == 0 and "1 run(s) re-keyed" in result.stdout, result.stdout
-    (old, config), = legacy
-    new = results / config.figure / f"{config.name}-{run_key(config)[:12]}"
-    assert not old.exists() and (new / "curve.csv").read_text().endswith("2048,1.5,0.1,12.0,3,0,2.0,1000.0\n")
-    assert (new / "meta.json").read_text() == '{"status": "complete"}\n'
-    assert json.loads((new / "config.json").read_text())["rekeyed_from"]["code"] == rekey.LEGACY_CODE
-    assert other[0][0].exists()
+    settings = {k: v for k, v in CONFIG.to_dict().items() if k not in cache.LABELS}
+    ingredients = {"config": settings, "code": "f" * 64, "data": "0" * 64, "versions": cache.library_versions()}
+    key = cache.hashlib.sha256(cache.canonical_json(ingredients).encode()).hexdigest()
+    folder = results / CONFIG.figure / f"{CONFIG.name}-{key[:12]}"
+    folder.mkdir(parents=True)
+    (folder / "config.json").write_text(json.dumps({"key": key, **ingredients, "config": CONFIG.to_dict()}))
+    (folder / "curve.csv").write_text(CURVE_HEADER + "1024,1.5,0.1,12.0,3,0,1.0,1000.0\n2048,1.5,0.1,12.0,3,0,2.0,1000.0\n")
+    (folder / "meta.json").write_text('{"status": "complete"}\n')
     status = repro("status", results=results).stdout
-    assert "done  [smoke]  [unverified]\n" in status  # written before runs recorded digests
-    assert "[smoke]  [unverified]  [stale: keyed by source code, before behaviour versions]" in status
-    assert "0 run(s) re-keyed" in repro("rekey", results=results).stdout
+    assert "[smoke]  [unverified]  [stale: keyed by source code, before behaviour versions]" in status, status
+    retired = repro("rekey", results=results)
+    assert retired.returncode == 2 and "invalid choice: 'rekey'" in retired.stderr, retired.stderr
 
 
 def test_a_bumped_behaviour_version_shows_every_run_stale_with_that_reason(tmp_path: Path,

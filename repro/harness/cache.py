@@ -92,19 +92,18 @@ def _without_prose(table: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in table.items() if k not in PROSE_KEYS}
 
 
-def data_content(config: RunSettings, parse: Callable[[Path], dict[str, Any]] = read_toml) -> dict[str, Any]:
+def data_content(config: RunSettings) -> dict[str, Any]:
     """The parsed data this run reads: its robot table, its URDF's bytes (PyBullet parses those),
     its gait and its reward mix. A comment, a reordering or another robot's, gait's or mix's edit
-    leaves it as it is. `parse` reads a data file by its path in the package: the file as it is now,
-    or (repro rekey) as an older commit had it."""
+    leaves it as it is."""
     from repro.sim.robots import load_robot
 
     robot = load_robot(config.robot)
     return {
-        "robot": _without_prose(parse(paths.ROBOTS_DIR / f"{config.robot}.toml")),
+        "robot": _without_prose(read_toml(paths.ROBOTS_DIR / f"{config.robot}.toml")),
         "urdf": hashlib.sha256(robot.urdf_path.read_bytes()).hexdigest(),
-        "gait": _without_prose(parse(paths.GAITS_DIR / f"{config.gait}.toml")),
-        "reward": parse(paths.DATA_DIR / "rewards.toml").get(config.reward),
+        "gait": _without_prose(read_toml(paths.GAITS_DIR / f"{config.gait}.toml")),
+        "reward": read_toml(paths.DATA_DIR / "rewards.toml").get(config.reward),
     }
 
 
