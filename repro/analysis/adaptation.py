@@ -15,18 +15,10 @@ from collections.abc import Iterator
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-from repro import MAX_EPISODE_STEPS, paths
-from repro.files import (
-    CONFIG_FILE,
-    POLICY_FILE,
-    atomic_write_json,
-    atomic_write_text,
-    check_digest,
-    csv_text,
-    read_json,
-)
-from repro.harness.cache import LABELS, policy_unavailable, run_dir
-from repro.harness.elsewhere import result_dir
+from repro import MAX_EPISODE_STEPS
+from repro.files import POLICY_FILE, check_digest, csv_text
+from repro.harness.cache import policy_unavailable, run_dir
+from repro.harness.derived import DERIVED
 from repro.settings import RunSettings
 
 KNOBS = ("period", "amplitude")
@@ -38,6 +30,7 @@ SMOKE_EPISODE_STEPS = 200  # smoke policies are barely trained: a short look, la
 EPISODE_COLUMNS = ("knob", "factor", "episode_return", "episode_len", "fell", "mean_forward_speed_m_s", "holds")
 MEASUREMENT_FILE = "measurement.json"  # not meta.json, which marks a training run's folder
 RANGE_COLUMNS = ("knob", "low", "high", "gait", "robot", "source_run", "smoke")
+RANGES = DERIVED["adaptation"]  # the cache of ranges, one entry per source run
 
 
 @dataclass(frozen=True)
@@ -119,32 +112,18 @@ def settings(smoke: bool) -> dict:
 
 
 def output_dir(source: Path) -> Path:
-    return paths.results_dir() / "fig12" / source.name
-
-
-def range_folders(orphans_only: bool = False) -> list[Path]:
-    """The cached range folders; with `orphans_only`, those whose source run folder is gone (cleaned,
-    or replaced by a run of newer code): outputs of nothing, which `repro clean --stale` removes."""
-    root = paths.results_dir()
-    folders = sorted(p for p in (root / "fig12").glob("*") if p.is_dir() and not p.name.startswith("."))
-    if not orphans_only:
-        return folders
-    return [out for out in folders if not any(src.parent.name != "fig12" for src in root.glob(f"*/{out.name}"))]
+    """The range entry of the source run in `source`."""
+    return RANGES.folder() / source.name
 
 
 def range_config(config: RunSettings) -> dict:
-    """What a range folder's config.json records: a different one means the range is stale. The source's
-    labels (figure, name, profile) are left out: a twin under another figure or profile is the same run
-    (its folder name holds the key), so fig12 and fig12_adapted share its range instead of redoing it."""
-    behaviour = {k: v for k, v in config.to_dict().items() if k not in LABELS}
-    return {"source_run": result_dir(config).name, "source_config": behaviour, "settings": settings(config.smoke)}
+    """What a range entry's config.json records: a different one means the range is stale."""
+    return RANGES.record(config, settings(config.smoke))
 
 
 def ranges_cached(config: RunSettings) -> bool:
     """Its ranges are on disk, measured for this source run (made here or elsewhere) and the current settings."""
-    out = output_dir(result_dir(config))
-    on_disk = (out / "range.csv").exists() and (out / CONFIG_FILE).exists()
-    return on_disk and read_json(out / CONFIG_FILE) == range_config(config)
+    return RANGES.cached(config, settings(config.smoke))
 
 
 def _measurable(source: Path) -> bool:
@@ -179,12 +158,9 @@ def evaluate_run(config: RunSettings) -> Path | None:
                        "source_run": source.name, "smoke": config.smoke})
     from repro.harness.worker import meta_base
 
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "episodes.csv", csv_text([asdict(e) for e in episodes], EPISODE_COLUMNS))
-    atomic_write_text(out / "range.csv", csv_text(ranges, RANGE_COLUMNS))
-    atomic_write_json(out / MEASUREMENT_FILE, meta_base())
-    atomic_write_json(out / CONFIG_FILE, wanted)  # last: the range counts as cached only once this is there
-    return out
+    return RANGES.write(config, wanted["settings"], texts={
+        "episodes.csv": csv_text([asdict(e) for e in episodes], EPISODE_COLUMNS),
+        "range.csv": csv_text(ranges, RANGE_COLUMNS)}, objects={MEASUREMENT_FILE: meta_base()})
 
 
 def _init_evaluator() -> None:
