@@ -5,29 +5,13 @@ A ReproError (bad spec, bad flag, unknown figure) prints its message and exits 2
 """
 
 import argparse
-import fnmatch
-import importlib
 import os
 import signal
 import sys
-from collections.abc import Iterable
 from pathlib import Path
-from types import ModuleType
 
 from repro.errors import TRAINING_STACK, ReproError, user_os_error
-from repro.harness.cache import (
-    RunState,
-    lock_holder,
-    record_digests,
-    remove_run,
-    run_folders,
-    run_state,
-    stale_reason,
-)
-from repro.harness.elsewhere import environment_label, result_dir
-from repro.harness.launch import BACKENDS, count_text, launch, live_progress
-from repro.settings import RunSettings
-from repro.harness.spec import Spec, expand, figure_names, load_spec
+from repro.harness.launch import BACKENDS
 
 
 class _Parser(argparse.ArgumentParser):
@@ -47,20 +31,14 @@ def _positive(text: str) -> int:
     return value
 
 
-def _lazy(module: str) -> ModuleType:
-    """Import a command's module only when the command runs (plots, report, bench, render, ...)."""
-    try:
-        return importlib.import_module(module)
-    except ModuleNotFoundError as exc:
-        if exc.name != module:
-            raise
-        raise ReproError(f"this command needs {module}, which is not in this checkout yet") from None
-
-
 # --- commands ------------------------------------------------------------------------------------
 
 def _cmd_list(args: argparse.Namespace) -> int:
     """Each figure, its runs and their states; an invalid spec is reported and the rest still listed."""
+    from repro.analysis.derived import measured_lines
+    from repro.harness.listing import figure_lines
+    from repro.harness.spec import figure_names, load_spec
+
     failed = False
     for figure in args.figures or figure_names():
         try:
@@ -69,88 +47,18 @@ def _cmd_list(args: argparse.Namespace) -> int:
             print(f"repro: error: {exc}", file=sys.stderr)
             failed = True
             continue
-        runs = {result_dir(run): run for run in expand(spec, smoke=args.smoke)}
-        states = {folder: run_state(folder) for folder in runs}
-        counts = _counts(states.values())
-        print(f"{spec.figure:<6} {spec.kind:<10} {spec.title}")
-        if spec.sources:
-            print(f"       uses the runs of {', '.join(s.figure for s in spec.sources)}: {len(runs)} runs, {counts}")
-            if spec.kind == "adaptation":  # what `repro plot` draws: ranges, measured from done runs
-                measured = sum(map(_lazy("repro.analysis.adaptation").ranges_cached, runs.values()))
-                command = f"repro run {figure}" + (f" --profile {args.profile}" if args.profile else "")
-                print(f"       ranges measured for {measured} of {len(runs)} (`{command}` measures those of done runs)")
-            continue
-        print(f"       {count_text(len(runs), 'run')}: {counts}")
-        for folder, run in runs.items():
-            print(f"       {run.name:<44} {_describe(folder, states[folder])}{_elsewhere(folder)}"
-                  f"{_failure(states[folder], '         ')}")
-        for folder in run_folders(spec.figure):
-            if folder not in runs:
-                state = run_state(folder)
-                print(f"       {folder.name:<44} {_describe(folder, state)}{_labels(folder, state)}"
-                      f"{_failure(state, '         ')}")
+        command = f"repro run {figure}" + (f" --profile {args.profile}" if args.profile else "")
+        for line in figure_lines(spec, args.smoke, lambda runs: measured_lines(spec, runs, command)):
+            print(line)
     return 2 if failed else 0
-
-
-def _counts(states: Iterable[RunState]) -> str:
-    tally: dict[str, int] = {}
-    for state in states:
-        tally[state.state] = tally.get(state.state, 0) + 1
-    return ", ".join(f"{n} {name}" for name, n in sorted(tally.items()))
-
-
-def _describe(folder: Path, state: RunState) -> str:
-    """A run's state; for one training now, also how far it has got since its last checkpoint and
-    when it should end (what the launcher shows live on a terminal, for launches in the background)."""
-    text = state.describe()
-    holder = lock_holder(folder)
-    if holder is None:
-        return text
-    progress = live_progress(folder, state.config.steps) if state.config is not None else None
-    if progress is None:
-        return f"{text}, running (pid {holder})"
-    steps, speed, eta = progress
-    now = f"now at {steps:,}, " if steps > state.steps else ""  # past what the cache holds yet
-    return f"{text}, running (pid {holder}): {now}{speed:,.0f} steps/s, about {eta} left"
-
-
-def _failure(state: RunState, indent: str) -> str:
-    """The error the last attempt recorded (a diverged run, a bug), on a line of its own."""
-    return f"\n{indent}last attempt failed: {state.error}" if state.meta_status == "failed" and state.error else ""
-
-
-def _stale(folder: Path, state: RunState) -> str | None:
-    """Why the run is not this checkout's (other behaviour version, libraries, data, settings), or None."""
-    return stale_reason(folder, state.config) if state.config is not None else None
-
-
-def _labels(folder: Path, state: RunState) -> str:
-    """[smoke] for CI-sized runs, [stale] for runs of other code, data or settings, [made elsewhere]
-    for runs of other library versions (read as they are; `repro run` keeps them)."""
-    labels = ["smoke"] if state.smoke else []
-    if state.state == "done" and not state.verified:
-        labels.append("unverified")  # finished before runs recorded digests: `repro status --record-digests`
-    reason = _stale(folder, state)
-    if reason:
-        labels.append(f"stale: {reason}")
-    return "".join(f"  [{label}]" for label in labels) + _elsewhere(folder)
-
-
-def _elsewhere(folder: Path) -> str:
-    label = environment_label(folder)
-    return f"  [made elsewhere: {label}]" if label else ""
-
-
-def _cmd_rekey(args: argparse.Namespace) -> int:
-    moved = _lazy("repro.harness.rekey").rekey(dry_run=args.dry_run)
-    for source, target in moved:
-        print(f"{'would move' if args.dry_run else 'moved'}  {source.parent.name}/{source.name} -> {target.name}")
-    print(f"{len(moved)} run(s) {'to re-key' if args.dry_run else 're-keyed'}; nothing retrained")
-    return 0
 
 
 def _cmd_status(args: argparse.Namespace) -> int:
     """Every run folder under results/, whether or not a spec still asks for it."""
+    from repro.harness.cache import record_digests, run_folders
+    from repro.harness.launch import count_text
+    from repro.harness.listing import status_lines
+
     folders = run_folders()
     if args.record_digests:
         recorded = 0
@@ -162,19 +70,8 @@ def _cmd_status(args: argparse.Namespace) -> int:
         print(f"recorded the digests of {count_text(recorded, 'done run')} that had none")
     if not folders:
         print("no runs under results/ yet")
-    names = [f"{folder.parent.name}/{folder.name}" for folder in folders]
-    width = max(map(len, names), default=0)  # one column whatever the figure or study name's length
-    elsewhere = 0
-    for name, folder in zip(names, folders):
-        state = run_state(folder)
-        elsewhere += environment_label(folder) is not None
-        print(f"{name:<{width}}  {_describe(folder, state)}{_labels(folder, state)}{_failure(state, '    ')}")
-    if elsewhere:
-        print(f"environment: {elsewhere} of {len(folders)} run folders were made with other library versions than "
-              "this machine's; every command reads them as they are and `repro run` keeps them "
-              "(--retrain-elsewhere trains them here). `repro doctor` compares the two environments by the goldens.")
-    elif folders:
-        print("environment: every run here was made with this machine's library versions")
+    for line in status_lines(folders):
+        print(line)
     return 0
 
 
@@ -182,7 +79,8 @@ def _cmd_doctor(args: argparse.Namespace) -> int:
     """This environment against the cache's: library versions, then the goldens run here and compared."""
     import tempfile
 
-    golden = _lazy("repro.harness.golden")
+    from repro.harness import golden
+
     print(f"this environment: {golden.environment_text(golden.environment())}")
     for made, count in golden.cache_environments().items():
         print(f"the cache: {count} finished runs made with {made}")
@@ -209,109 +107,73 @@ def _add_profile(parser: argparse.ArgumentParser) -> None:
                         "(repro/data/profiles.toml; default: the spec's own, else literal)")
 
 
-def _specs(figures: list[str], profile: str | None = None) -> list[Spec]:
-    """The specs of FIG arguments (names, spec paths, or `all` alone), every one loaded and validated,
-    under `profile` (default: each spec's own, else literal)."""
-    if "all" in figures and len(figures) > 1:
-        raise ReproError(f"'all' already names every figure; give it alone, not with {', '.join(f for f in figures if f != 'all')}")
-    return [load_spec(figure, profile) for figure in (figure_names() if figures == ["all"] else figures)]
-
-
 def _cmd_run(args: argparse.Namespace) -> int:
+    from repro.analysis.derived import evaluate_derived
+    from repro.harness.launch import launch
+    from repro.harness.selection import load_specs, named, select_runs
+    from repro.harness.spec import expand
+
     if args.address is not None and args.backend != "ray":
         raise ReproError(f"--address {args.address} is a Ray cluster's address; it needs --backend ray")
-    specs = _specs(args.figures, args.profile)  # all validated before anything runs
-    configs: list[RunSettings] = []
+    if args.no_train and (args.force or args.retrain_elsewhere):
+        flag = "--force" if args.force else "--retrain-elsewhere"
+        raise ReproError(f"--no-train trains nothing, so there is nothing for {flag} to retrain")
+    specs = load_specs(args.figures, args.profile)  # all validated before anything runs
+    configs = []
     for spec in specs:
         if spec.sources:
             print(f"{spec.figure} uses the runs of {', '.join(s.figure for s in spec.sources)}")
         configs += expand(spec, smoke=args.smoke, seeds=args.seeds)
-    configs = _only(configs, args.only, [*args.figures, *([f"--profile {args.profile}"] if args.profile else [])])
+    configs = select_runs(configs, args.only, [*args.figures, *([f"--profile {args.profile}"] if args.profile else [])])
     hint = " ".join(["repro run", *args.figures, *(["--smoke"] if args.smoke else []),
                      *([f"--seeds {args.seeds}"] if args.seeds else []),
                      *(f"--only '{pattern}'" for pattern in args.only), f"--jobs {args.jobs}",
                      *([f"--backend {args.backend}"] if args.backend != "local" else []),
                      *([f"--address {args.address}"] if args.address else [])])
     options = {"address": args.address} if args.backend == "ray" else {}
-    if args.no_train and (args.force or args.retrain_elsewhere):
-        flag = "--force" if args.force else "--retrain-elsewhere"
-        raise ReproError(f"--no-train trains nothing, so there is nothing for {flag} to retrain")
     code = launch(configs, jobs=args.jobs, force=args.force, backend=args.backend, resume_hint=hint,
                   backend_options=options, train=not args.no_train, retrain_elsewhere=args.retrain_elsewhere)
-    for spec in specs:
-        if spec.kind == "adaptation" and code in (0, 1):
-            _evaluate_adaptation(spec, args.smoke, args.seeds, args.jobs, args.only)
+    if code in (0, 1):  # what is measured from the trained runs: of every finished one, cached or redone
+        for spec in specs:
+            sources = [c for c in expand(spec, smoke=args.smoke, seeds=args.seeds) if named(c, args.only)]
+            for line in evaluate_derived(spec, sources, args.jobs):
+                print(line, flush=True)
     return code
 
 
-def _only(configs: list[RunSettings], patterns: list[str], figures: list[str]) -> list[RunSettings]:
-    """The runs named (as `repro list` names them) by one of the shell-style patterns; all without any.
-    A pattern that names no run is an error, not a launch that silently trains nothing."""
-    if not patterns:
-        return configs
-    for pattern in patterns:
-        if not any(_named(config, [pattern]) for config in configs):
-            raise ReproError(f"--only {pattern}: no run is named so (`repro list {' '.join(figures)}` "
-                             "names the runs; * and ? match any text)")
-    return [config for config in configs if _named(config, patterns)]
-
-
-def _named(config: RunSettings, patterns: list[str]) -> bool:
-    return not patterns or any(fnmatch.fnmatchcase(config.name, pattern) for pattern in patterns)
-
-
-def _evaluate_adaptation(spec: Spec, smoke: bool, seeds: int | None, jobs: int, only: list[str]) -> None:
-    """Fig. 12's ranges for every finished source run (cached by repro.analysis.adaptation; stale ones
-    redone), `jobs` source runs at a time."""
-    adaptation = _lazy("repro.analysis.adaptation")
-    sources = [config for config in expand(spec, smoke=smoke, seeds=seeds) if _named(config, only)]
-    for config, out in adaptation.evaluate_runs(sources, jobs):
-        what = f"ranges in {out}" if out is not None else "skipped: its training run is not done or has no policy.zip"
-        print(f"adaptation  {config.figure}/{config.name}: {what}", flush=True)
-
-
 def _cmd_clean(args: argparse.Namespace) -> int:
-    figure = load_spec(args.figure, args.profile).figure
-    removed = 0
-    for folder in run_folders(figure):
-        state = run_state(folder)
-        if ((args.smoke and not state.smoke) or (args.partial and state.state == "done")
-                or (args.stale and not _stale(folder, state))):
-            continue
-        try:
-            remove_run(folder)
-        except ReproError as exc:
-            print(f"kept {folder.name}: {exc}")
-            continue
-        removed += 1
-        print(f"removed {folder}")
-    adaptation = load_spec(args.figure, args.profile).kind == "adaptation"
-    if adaptation:  # its outputs are range folders, not runs
-        for folder in _lazy("repro.analysis.adaptation").range_folders(orphans_only=args.stale):
-            if (args.smoke and "_smoke-" not in folder.name) or args.partial:
-                continue
-            remove_run(folder)  # renamed away first, as a run folder: a crash midway leaves no half folder
-            removed += 1
-            print(f"removed {folder}")
-    print(f"{figure}: removed {removed} {'range' if adaptation else 'run'} folder(s)")
+    from repro.harness.clean import clean, removed_text
+    from repro.harness.spec import load_spec
+
+    spec = load_spec(args.figure, args.profile)
+    removed = []
+    for folder, kept in clean(spec, partial=args.partial, smoke=args.smoke, stale_only=args.stale):
+        if kept is None:
+            removed.append(folder)
+        print(f"removed {folder}" if kept is None else f"kept {folder.name}: {kept}")
+    print(removed_text(spec, removed))
     return 0
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    plots = _lazy("repro.analysis.plots")
-    for spec in _specs(args.figures, args.profile):
+    from repro.analysis import plots
+    from repro.harness.selection import load_specs
+
+    for spec in load_specs(args.figures, args.profile):
         plots.plot_figure(spec, smoke=args.smoke)  # it reports what it wrote and what it left out
     return 0
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    report = _lazy("repro.analysis.report")
+    from repro.analysis import report
+    from repro.harness.selection import load_specs
+
     if not args.figures:
         if args.smoke:
             raise ReproError("--smoke goes with FIG (one spec's smoke runs); `repro report` alone judges full and smoke runs")
         report.write_report()
         return 0
-    for spec in _specs(args.figures, args.profile):
+    for spec in load_specs(args.figures, args.profile):
         print(report.figure_summary(spec, smoke=args.smoke) + "\n")
     return 0
 
@@ -332,11 +194,14 @@ def _cmd_init(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    return _lazy("repro.bench").main(args.quick) or 0
+    from repro import bench
+
+    return bench.main(args.quick) or 0
 
 
 def _cmd_gait_list(args: argparse.Namespace) -> int:
-    feedforward = _lazy("repro.sim.feedforward")
+    from repro.sim import feedforward
+
     print(f"{'gait':<20} {'robot':<7} {'period':>8}  default reward")
     for name in feedforward.gait_names():
         gait = feedforward.load_gait(name)
@@ -345,12 +210,15 @@ def _cmd_gait_list(args: argparse.Namespace) -> int:
 
 
 def _cmd_gait_show(args: argparse.Namespace) -> int:
-    print(f"wrote {_lazy('repro.analysis.gait_plot').show_gait(args.name, args.out)}")
+    from repro.analysis.gait_plot import show_gait
+
+    print(f"wrote {show_gait(args.name, args.out)}")
     return 0
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    evaluate = _lazy("repro.analysis.evaluate")
+    from repro.analysis import evaluate
+
     episodes = evaluate.evaluate(args.gait, args.policy, args.episodes, args.noise, args.max_steps, args.std, args.kb)
     k_b = args.kb if args.kb is not None else evaluate.UNTRAINED["k_b"]
     what = (f"policy {args.policy}" if args.policy is not None else
@@ -363,14 +231,14 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    replay = _lazy("repro.analysis.replay")
-    specs = _specs(args.figures, args.profile)
+    from repro.analysis import replay
+    from repro.harness.selection import load_specs
+    from repro.harness.spec import expand
+
+    specs = load_specs(args.figures, args.profile)
     if args.figures == ["all"]:
-        specs = [spec for spec in specs if spec.kind == "curves"]
+        specs = [spec for spec in specs if spec.not_replayable() is None]
     for spec in specs:  # all checked before the first replay
-        if spec.kind == "online":
-            raise ReproError(f"{spec.path}: kind 'online': its policies learned on one robot that is never reset; "
-                             "film one with `repro render GAIT --policy RUN/policy.zip --seconds 3.3 [--mp4]`")
         replay.check_replayable(spec)
         replay.check_nothing_lost(spec, expand(spec, smoke=args.smoke), args.smoke, args.noise, args.behaviour)
     if args.behaviour:
@@ -391,7 +259,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 
 def _cmd_probe(args: argparse.Namespace) -> int:
-    probe = _lazy("repro.analysis.probe")
+    from repro.analysis import probe
+
     result = probe.probe(probe.find_run(args.figure, args.run, args.smoke))
     print(f"{result.config.figure}/{result.config.name}: the first PPO update, after each Adam step "
           f"(change, KL and clip measured on the whole first rollout)")
@@ -402,13 +271,17 @@ def _cmd_probe(args: argparse.Namespace) -> int:
 
 def _cmd_render(args: argparse.Namespace) -> int:
     animation = "gif" if args.gif else "mp4" if args.mp4 else None
-    for path in _lazy("repro.analysis.render").render(args.gait, args.policy, args.out, animation, args.seconds):
+    from repro.analysis.render import render
+
+    for path in render(args.gait, args.policy, args.out, animation, args.seconds):
         print(f"wrote {path}")
     return 0
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    print(f"wrote {_lazy('repro.rl.export').export(args.source, args.out)} (load it with torch.jit.load)")
+    from repro.rl.export import export
+
+    print(f"wrote {export(args.source, args.out)} (load it with torch.jit.load)")
     return 0
 
 
@@ -416,10 +289,18 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 UNTRUSTED = " A policy.zip is a pickle: loading one runs any code it carries, so load only your own runs' or trusted ones."
 
+
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="repro", description="Reproduce 'instruction learning' (Ye et al.): train, cache, plot.")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    _add_cache_commands(commands)
+    _add_figure_commands(commands)
+    _add_tool_commands(commands)
+    return parser
 
+
+def _add_cache_commands(commands: argparse._SubParsersAction) -> None:
+    """The workspace and the run cache: init, list, run, status, doctor, clean."""
     p = commands.add_parser("init", help="make a folder a workspace: experiments/ (the paper's specs), "
                             "a README and the repro.toml marker")
     p.add_argument("dir", nargs="?", type=Path, metavar="DIR", help="the folder (default: the current one)")
@@ -463,10 +344,6 @@ def _parser() -> argparse.ArgumentParser:
                             "run here, identical, within tolerance (the largest difference) or different (exit 1)")
     p.set_defaults(handler=_cmd_doctor)
 
-    p = commands.add_parser("rekey", help="move runs keyed before behaviour versions (at the code they match) "
-                            "to their behaviour-version keys, without retraining")
-    p.add_argument("--dry-run", action="store_true", help="only say what would move")
-    p.set_defaults(handler=_cmd_rekey)
     p = commands.add_parser("clean", help="delete a figure's run folders (runs in progress are kept)")
     p.add_argument("figure", metavar="FIG", help="figure name or path of a spec file")
     p.add_argument("--partial", action="store_true", help="only runs that are not done")
@@ -477,6 +354,9 @@ def _parser() -> argparse.ArgumentParser:
     _add_profile(p)
     p.set_defaults(handler=_cmd_clean)
 
+
+def _add_figure_commands(commands: argparse._SubParsersAction) -> None:
+    """What is read from the cache: plot, report."""
     p = commands.add_parser("plot", help="draw a figure from cached runs")
     p.add_argument("figures", nargs="+", metavar="FIG", help="figure name (fig5), path of a spec file, or all")
     p.add_argument("--smoke", action="store_true", help="plot the smoke runs (labelled as such)")
@@ -494,6 +374,9 @@ def _parser() -> argparse.ArgumentParser:
     _add_profile(p)
     p.set_defaults(handler=_cmd_report)
 
+
+def _add_tool_commands(commands: argparse._SubParsersAction) -> None:
+    """Gaits, single policies and the machine: bench, gait, evaluate, replay, probe, render, export."""
     p = commands.add_parser("bench", help="measure training speed on this machine")
     p.add_argument("--quick", action="store_true", help="a short measurement")
     p.set_defaults(handler=_cmd_bench)
@@ -566,7 +449,6 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, metavar="FILE", help="output file, a .pt (default: policy.pt beside the "
                    "policy.zip); an existing file is replaced only if it is an export")
     p.set_defaults(handler=_cmd_export)
-    return parser
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -47,11 +47,10 @@ def curve_name(config: RunSettings) -> str:
 
 
 def check_replayable(spec: Spec) -> None:
-    """Only curves specs train policies; a derived figure's are its sources'."""
-    if spec.kind != "curves":
-        sources = " ".join(s.figure for s in spec.sources)
-        raise ReproError(f"{spec.path}: kind '{spec.kind}' trains no policies of its own; replay its source "
-                         f"figure(s) instead: repro replay {sources}")
+    """Only specs whose policies play episodes with resets can be replayed (the kind says why not)."""
+    why = spec.not_replayable()
+    if why is not None:
+        raise ReproError(f"{spec.path}: {why}")
 
 
 def output_path(spec: Spec, smoke: bool, noise: bool) -> Path:

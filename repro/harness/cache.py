@@ -337,8 +337,8 @@ _PARSERS: dict[str, Callable[[Path], Any]] = {  # each file a run writes, and ho
 def run_folders(figure: str | None = None) -> list[Path]:
     """Training-run folders under results/ (or one figure's): those holding any file a run writes.
 
-    Hidden folders (a clean in progress) and other outputs kept under results/ (fig12's adaptation
-    ranges) are not runs.
+    Hidden folders (a clean in progress) and the entries of derived results (repro.harness.derived,
+    which hold none of those files) are not runs.
     """
     root = paths.results_dir()
     figures = [root / figure] if figure else sorted(p for p in root.glob("*") if p.is_dir())
@@ -446,7 +446,7 @@ def find_twin(folder: Path, key: str) -> Path | None:
     [variants.float32] run and the figure it compares with. Training is deterministic, so its
     result is this run's result."""
     for other in sorted(paths.results_dir().glob(f"*/*-{key[:12]}")):
-        if other == folder or run_state(other).state != "done":  # a range folder (fig12) is never done
+        if other == folder or run_state(other).state != "done":  # a derived entry is never done
             continue
         try:
             key_there = read_json(other / CONFIG_FILE).get("key")

@@ -2,7 +2,7 @@
 expansion into runs (each kind's model says how)."""
 
 from pathlib import Path
-from typing import Annotated, Any, Self
+from typing import Annotated, Any, ClassVar, Self
 
 from pydantic import AfterValidator, PrivateAttr
 
@@ -24,6 +24,7 @@ class SpecFile(Table):
 
     title: Title
     profile: Annotated[str, AfterValidator(_profile)] | None = None
+    derived: ClassVar[tuple[str, ...]] = ()  # the derived results (repro.harness.derived) its figure reads
     _path: Path = PrivateAttr(Path())
     _figure: str = PrivateAttr("")
 
@@ -39,6 +40,10 @@ class SpecFile(Table):
     def sources(self) -> tuple["SpecFile", ...]:
         """The specs whose runs this one evaluates; none for a kind that trains its own."""
         return ()
+
+    def not_replayable(self) -> str | None:
+        """Why `repro replay` cannot replay this spec's policies (None: it can)."""
+        return None
 
     def bound(self, path: Path, profile: str | None = None) -> Self:
         """This spec loaded from `path` under `profile` (default: its own, else literal)."""

@@ -20,11 +20,10 @@ def _listed(value: Any) -> Any:
 
 
 class DerivedSpec(SpecFile):
-    """A spec that evaluates the policies its sources (curves specs) train. `derived` names the
-    derived results (repro.analysis.derived) its figure reads, measured from each finished source run."""
+    """A spec that evaluates the policies its sources (curves specs) train; its kind's `derived` names
+    the derived results its figure reads, measured from each finished source run."""
 
     source: Annotated[list[str], BeforeValidator(_listed)]
-    derived: ClassVar[tuple[str, ...]] = ()
     _sources: tuple[CurvesSpec, ...] = PrivateAttr(())
 
     @model_validator(mode="before")
@@ -40,6 +39,10 @@ class DerivedSpec(SpecFile):
     @property
     def sources(self) -> tuple[CurvesSpec, ...]:
         return self._sources
+
+    def not_replayable(self) -> str | None:
+        return (f"kind '{self.kind}' trains no policies of its own; replay its source figure(s) instead: "
+                f"repro replay {' '.join(s.figure for s in self.sources)}")
 
     def with_sources(self, sources: tuple[CurvesSpec, ...]) -> Self:
         spec = self.model_copy()
@@ -60,7 +63,7 @@ class AdaptationSpec(DerivedSpec):
     """Fig. 12: how far each source policy's feedforward can be rescaled (the adaptation ranges)."""
 
     kind: Literal["adaptation"]
-    derived: ClassVar[tuple[str, ...]] = ("adaptation_ranges",)
+    derived: ClassVar[tuple[str, ...]] = ("adaptation",)
 
 
 class SnapshotsSpec(DerivedSpec):

@@ -124,6 +124,10 @@ class OnlineSpec(SpecFile):
             _one_episode_per_update(table, settings, learn)
         return self
 
+    def not_replayable(self) -> str | None:
+        return ("kind 'online': its policies learned on one robot that is never reset; film one with "
+                "`repro render GAIT --policy RUN/policy.zip --seconds 3.3 [--mp4]`")
+
     def runs(self, smoke: bool = False, seeds: int | None = None) -> list[RunSettings]:
         """One run per task and seed (run name METHOD_GAIT_TASK_sN); the task is a label, its settings
         are keyed. Without [smoke], the smoke runs learn the full minutes with one seed."""
