@@ -129,6 +129,18 @@ BAD = {
     "smoothing 1e21": (('curve_by = "method"', 'curve_by = "method"\nsmoothing = 1_000_000_000_000_000_000_000'),
                        ["[plot]", "'smoothing'", "[1, 10000]"]),
     "steps beyond any run": (("steps = 40960", "steps = 100_000_000_000"), ["'steps'", "[1, 10000000000]"]),
+    "seeds_for method not in the spec": (("seeds = 2\n", 'seeds = 2\n\n[[seeds_for]]\nmethods = ["INL-RO"]\nseeds = 5\n'),
+                                         ["seeds_for[0]", "'methods'", "'INL-RO'", "not in the spec's methods", "allowed: IML, INL"]),
+    "seeds_for unknown method": (("seeds = 2\n", 'seeds = 2\n\n[[seeds_for]]\nmethods = ["IMX"]\nseeds = 5\n'),
+                                 ["seeds_for[0]", "'methods[0]'", "'IMX'", "IML, IML-RO, INL, INL-RO"]),
+    "seeds_for gait not in the spec": (("seeds = 2\n", 'seeds = 2\n\n[[seeds_for]]\ngaits = ["biped_stepping"]\nseeds = 5\n'),
+                                       ["seeds_for[0]", "'gaits'", "'biped_stepping'", "allowed: biped_walk"]),
+    "seeds_for k_b not in the spec": (("seeds = 2\n", 'seeds = 2\n\n[[seeds_for]]\nk_b = [0.3]\nseeds = 5\n'),
+                                      ["seeds_for[0]", "'k_b'", "0.3", "allowed: 0.1, 0.5"]),
+    "seeds_for without seeds": (("seeds = 2\n", 'seeds = 2\n\n[[seeds_for]]\nmethods = ["INL"]\n'),
+                                ["seeds_for[0]", "missing required key 'seeds'"]),
+    "seeds_for unknown key": (("seeds = 2\n", 'seeds = 2\n\n[[seeds_for]]\nmethod = ["INL"]\nseeds = 4\n'),
+                              ["seeds_for[0]", "unknown key 'method'", "did you mean 'methods'"]),
     "k_b nested 20,000 deep": (("[0.1, 0.5]", "[" * 20_000 + "]" * 20_000), ["nested too deep", "at most 32"]),
     "k_b nested 40 deep": (("[0.1, 0.5]", "[" * 40 + "0.5" + "]" * 40), ["key 'k_b'", "more than 32 deep"]),
 }
@@ -267,6 +279,39 @@ def test_variants_are_a_grid_axis_layered_between_ppo_and_smoke(tmp_path: Path) 
                               "buffer_size": 1024, "batch_size": 256}  # [smoke.ppo] has the last word
     assert len(smoke) == 3 * 2 and {c.variant for c in smoke} == {"slow", "bf16"}
     assert RunSettings.from_dict(bf16.to_dict()) == bf16
+
+
+SEEDS_FOR = GOOD.replace("seeds = 2\n", """seeds = 2
+
+[[seeds_for]]
+methods = ["INL"]
+k_b = [0.5]
+seeds = 5
+
+[[seeds_for]]
+gaits = ["biped_walk"]
+k_b = [0.5]
+seeds = 4
+
+[[seeds_for]]
+methods = ["IML"]
+seeds = 3
+""", 1)
+
+
+def test_seeds_for_gives_the_runs_it_selects_more_seeds_and_changes_no_run(tmp_path: Path) -> None:
+    """[[seeds_for]]: a run matching every selector of a table gets that table's seeds (the largest
+    count of the tables matching it), the others the spec's `seeds`; a k_b selector never selects
+    IML (it has none). The runs both specs have are the same runs, so their keys are too."""
+    plain, more = (load_spec(str(write(tmp_path, text, name))) for text, name in ((GOOD, "a.toml"), (SEEDS_FOR, "b.toml")))
+    seeds = {}
+    for config in expand(more):
+        seeds.setdefault(config.name.rsplit("_s", 1)[0], []).append(config.seed)
+    assert seeds == {"IML_biped_walk": [0, 1, 2], "INL_kb0.1_biped_walk": [0, 1], "INL_kb0.5_biped_walk": [0, 1, 2, 3, 4]}
+    by_name = {c.name: c.to_dict() | {"figure": ""} for c in expand(more)}
+    assert all(by_name[c.name] == c.to_dict() | {"figure": ""} for c in expand(plain))
+    assert len(expand(more, seeds=1)) == 3  # --seeds N overrides every count
+    assert [c.seed for c in expand(more, smoke=True)] == [0, 0, 0]  # [smoke] takes its own seeds
 
 
 def test_run_config_round_trips_and_rejects_stale_dicts() -> None:

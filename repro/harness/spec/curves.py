@@ -156,12 +156,12 @@ class CurvesSpec(SpecFile):
 
     def _check_seeds_for(self) -> None:
         """Each selector of [[seeds_for]] names values of the spec's own grid: a typo selects nothing."""
-        for i, table in enumerate(self.seeds_for, start=1):
+        for i, table in enumerate(self.seeds_for):
             for key, given, own in (("methods", table.methods, self.methods), ("k_b", table.k_b, self.k_b),
                                     ("gaits", table.gaits, self.gaits), ("variants", table.variants, list(self.variants))):
                 stray = [value for value in given or () if value not in own]
                 if stray:
-                    raise ValueError(f"[[seeds_for]] table {i}: key '{key}' has value {stray[0]!r}, which is not in the "
+                    raise ValueError(f"seeds_for[{i}]: key '{key}' has value {stray[0]!r}, which is not in the "
                                      f"spec's {key}; allowed: {', '.join(map(str, own)) or '(none: the spec has none)'}")
 
     def seed_count(self, method: str, k_b: float, gait: str, variant: str) -> int:
