@@ -42,7 +42,8 @@ from repro.files import (
     read_json,
 )
 from repro.harness import worker
-from repro.harness.cache import lock_holder, roll_back, run_dir, run_state
+from repro.harness.cache import lock_holder, run_dir, run_state
+from repro.harness.rollback import roll_back
 from repro.harness.spec import K_B_RANGE, METHODS, expand, load_ppo_defaults, load_spec
 from repro.paths import ROOT
 from repro.sim.feedforward import gait_names, load_gait

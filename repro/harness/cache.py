@@ -41,8 +41,6 @@ from repro.files import (
     PROGRESS_FILE,
     atomic_write_bytes,
     atomic_write_json,
-    atomic_write_text,
-    parse_curve,
     read_curve,
     digest_mismatch,
     file_digests,
@@ -187,7 +185,7 @@ def run_commit(folder: Path) -> str | None:
     return f"{commit[:10]}{'+dirty' if meta.get('git_dirty') else ''}"
 
 
-def _read_object(path: Path) -> dict[str, Any]:
+def read_object(path: Path) -> dict[str, Any]:
     """A JSON file that must hold an object (meta.json, progress.json): anything else is garbage."""
     obj = read_json(path)
     if not isinstance(obj, dict):
@@ -230,7 +228,7 @@ def run_state(folder: Path) -> RunState:
         return RunState("missing")
     problems: list[str] = []
     parsed: dict[str, Any] = {}
-    for name, parse in _PARSERS.items():
+    for name, parse in RUN_FILE_PARSERS.items():
         path = folder / name
         if path.exists():
             try:
@@ -309,7 +307,7 @@ def policy_unavailable(folder: Path, state: RunState | None = None) -> str | Non
     return None if (folder / POLICY_FILE).is_file() else "no policy.zip kept"
 
 
-def _checkpoint_steps(path: Path) -> int:
+def checkpoint_steps(path: Path) -> int:
     """Steps of the checkpoint that ckpt/state.json points to; its model file must be a sound zip."""
     state = read_json(path)
     _check_zip(path.parent / state["model"])
@@ -324,12 +322,12 @@ def _check_zip(path: Path) -> None:
             raise ValueError("empty zip")
 
 
-_PARSERS: dict[str, Callable[[Path], Any]] = {  # each file a run writes, and how run_state checks that it parses
+RUN_FILE_PARSERS: dict[str, Callable[[Path], Any]] = {  # each file a run writes, and how run_state checks that it parses
     CONFIG_FILE: lambda p: RunSettings.from_dict(read_json(p)["config"]),
-    META_FILE: _read_object,
+    META_FILE: read_object,
     CURVE_FILE: read_curve,
-    PROGRESS_FILE: _read_object,
-    f"{CKPT_DIR}/{CKPT_STATE}": _checkpoint_steps,
+    PROGRESS_FILE: read_object,
+    f"{CKPT_DIR}/{CKPT_STATE}": checkpoint_steps,
     POLICY_FILE: _check_zip,
 }
 
@@ -346,96 +344,6 @@ def run_folders(figure: str | None = None) -> list[Path]:
         p for fig in figures if fig.is_dir() for p in fig.iterdir()
         if p.is_dir() and not p.name.startswith(".") and any((p / marker).exists() for marker in RUN_MARKERS)
     )
-
-
-# --- rolling back what a crash left -------------------------------------------------------------
-
-def holds_result(folder: Path) -> bool:
-    """Whether the folder holds a finished run: train writes policy.zip last, then the launcher marks
-    meta.json complete. Such a folder (meta.json complete, with or without the policy git does not
-    keep; or a policy whose meta.json no longer says) is a result that only --force may replace, so
-    roll_back never touches it."""
-    try:
-        return _read_object(folder / META_FILE).get("status") in ("complete", "diverged")
-    except (OSError, ValueError):
-        return (folder / POLICY_FILE).exists()
-
-
-def roll_back(folder: Path) -> list[str]:
-    """Bring an unfinished run whose files a crash or a damaged disk left unusable back to its last
-    good state, so that it resumes (or restarts) instead of staying corrupt; one note per change.
-
-    Call it holding the run's lock. It touches only what training writes anew anyway: temp files of
-    cut-off writes, a torn last line of curve.csv (every complete row is kept), a checkpoint that
-    does not load or does not match the curve (the run then restarts from 0 steps and train
-    discards the curve), unreadable config, meta, progress or policy files. A finished run is left
-    as it is (holds_result): it stays corrupt, reported and never plotted, until --force.
-    """
-    temps = [path for path in folder.rglob(".*.tmp") if path.is_file()]
-    for temp in temps:
-        temp.unlink()
-    notes = [f"removed {len(temps)} temp file(s) of writes cut off by a crash"] if temps else []
-    if holds_result(folder):
-        return notes
-    rows = _roll_back_curve(folder, notes)
-    _roll_back_checkpoint(folder, rows, notes)
-    for name in (CONFIG_FILE, META_FILE, PROGRESS_FILE, POLICY_FILE):
-        path = folder / name
-        try:
-            if path.exists():
-                _PARSERS[name](path)
-        except PARSE_ERRORS as exc:
-            path.unlink()
-            notes.append(f"{name}: {exc}; removed it (the run writes it anew)")
-    return notes
-
-
-def _roll_back_curve(folder: Path, notes: list[str]) -> list[dict[str, float | int]] | None:
-    """The curve's rows once a torn last line is dropped; None if curve.csv is damaged otherwise
-    (a malformed complete line is not a crash's doing: the run stays corrupt)."""
-    path = folder / CURVE_FILE
-    if not path.exists():
-        return []
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, ValueError):
-        return None
-    try:
-        return parse_curve(text)
-    except ValueError:
-        if text.endswith("\n"):
-            return None
-    complete, torn = text[: text.rfind("\n") + 1], text[text.rfind("\n") + 1:]
-    try:
-        rows = parse_curve(complete) if complete else []
-    except ValueError:
-        return None
-    if complete:
-        atomic_write_text(path, complete)
-    else:
-        path.unlink()
-    notes.append(f"{CURVE_FILE}: dropped its torn last line {torn[:40]!r}, kept its {len(rows)} complete row(s)")
-    return rows
-
-
-def _roll_back_checkpoint(folder: Path, rows: list[dict[str, float | int]] | None, notes: list[str]) -> None:
-    """Remove a checkpoint that cannot be resumed: unreadable, or not matching the curve's rows."""
-    state_path = folder / CKPT_DIR / CKPT_STATE
-    if not state_path.exists():
-        return
-    try:
-        steps = _checkpoint_steps(state_path)
-        expected = read_json(state_path)["rows"]
-    except PARSE_ERRORS as exc:
-        problem = f"unreadable ({exc})"
-    else:
-        have = sum(int(row["timesteps"]) <= steps for row in rows) if rows is not None else expected
-        if have == expected:
-            return
-        problem = f"the checkpoint at {steps:,} steps belongs to {expected} curve rows, {CURVE_FILE} has {have}"
-    state_path.unlink()  # the pointer first: without it nothing resumes from what is left
-    shutil.rmtree(folder / CKPT_DIR)
-    notes.append(f"{CKPT_DIR}/{CKPT_STATE}: {problem}; removed the checkpoint, so the run restarts from 0 steps")
 
 
 # --- locks ---------------------------------------------------------------------------------------

@@ -25,7 +25,6 @@ from repro.harness.cache import (
     RunBusy,
     copy_run,
     find_twin,
-    holds_result,
     lock_holder,
     run_dir,
     run_key,
@@ -33,6 +32,7 @@ from repro.harness.cache import (
     run_state,
 )
 from repro.harness.elsewhere import environment_label, result_dir
+from repro.harness.rollback import holds_result
 from repro.settings import RunSettings
 from repro.harness.worker import (
     RunRequest,

@@ -45,10 +45,10 @@ from repro.harness.cache import (
     RunBusy,
     config_record,
     library_versions,
-    roll_back,
     run_lock,
     run_state,
 )
+from repro.harness.rollback import roll_back
 from repro.settings import RunSettings
 
 LOG_FILE = "worker.log"  # the run's stdout/stderr (library banners, warnings): kept off the live display
