@@ -5,6 +5,7 @@ run's cache key, so a field added here needs a default that every earlier run ha
 from dataclasses import MISSING, asdict, dataclass, field, fields
 from typing import Any
 
+# the fields some run folders' config.json lack; each default is what those runs were trained with
 _LATER_FIELDS = ("variant", "action_origin", "profile", "observation", "k_b_joints", "online")
 
 
@@ -44,8 +45,8 @@ class RunSettings:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "RunSettings":
         """Inverse of to_dict; a dict with missing or extra fields raises ValueError (a stale file).
-        Fields added after the first runs take their defaults (`variant` "": folders written before
-        specs had [variants] lack it)."""
+        A field of _LATER_FIELDS that the dict lacks takes its default, the value every run whose
+        config.json lacks it was trained with."""
         names = {f.name for f in fields(cls)}
         defaults = {f.name: f.default_factory() if f.default_factory is not MISSING else f.default
                     for f in fields(cls) if f.name in _LATER_FIELDS}
