@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -405,3 +406,18 @@ def test_plot_takes_several_figures_like_run(repro, tmp_path: Path) -> None:
     figures = tmp_path / "figures"
     for stem in ("fig5_smoke", "noise_biped_smoke"):
         assert f"wrote {figures / stem}.png" in done.stdout and (figures / f"{stem}.pdf").is_file()
+
+
+RENAMED_POLICY = ROOT / "results" / "fig9" / "INL_kb0.5_a1_trot_s0-2c1adf278a19" / "policy.zip"
+
+
+def test_a_committed_policy_pickled_under_the_module_path_before_layers_still_loads(repro) -> None:
+    """14 committed policies pickle their class as repro.train.InstructionPolicy, the module path
+    before the package had layers; repro/__init__.py's _RenamedModule gives repro.rl.train under
+    that name, so `repro evaluate` loads one in a fresh interpreter and plays it to the end."""
+    with zipfile.ZipFile(RENAMED_POLICY) as archive:
+        assert b"repro.train" in archive.read("data")  # the old path, as the file was saved
+    result = repro("evaluate", "a1_trot", "--policy", str(RENAMED_POLICY))
+    assert result.returncode == 0 and "Traceback" not in result.stderr, result.stderr
+    (episode,) = [line.split() for line in result.stdout.splitlines() if line.split()[:1] == ["0"]]
+    assert episode[1:3] == ["1000", "no"], result.stdout  # a trained trot: the whole episode, no fall

@@ -62,6 +62,35 @@ def test_no_module_takes_a_private_name_of_another(module: str) -> None:
         assert not private, f"{module} imports {private} from {imported}"
 
 
+def _imports_by_name(path: Path) -> list[int]:
+    """Lines of importlib.import_module(...) / __import__(...) calls: imports the tests above cannot see."""
+    calls = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Call):
+            name = node.func.attr if isinstance(node.func, ast.Attribute) else getattr(node.func, "id", "")
+            if name in ("import_module", "__import__"):
+                calls.append(node.lineno)
+    return calls
+
+
+# the import hook that maps module paths before the layers to today's (repro.train -> repro.rl.train)
+BY_NAME_ALLOWED = {"repro": 1}
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_every_import_is_a_statement_the_layer_checks_see(module: str) -> None:
+    """A module imported by a string (importlib) escapes the layer and cycle checks; the command's
+    handlers import theirs with `from repro... import` inside the function, which they do see."""
+    assert len(_imports_by_name(MODULES[module])) == BY_NAME_ALLOWED.get(module, 0), module
+
+
+def test_the_layer_checks_see_the_imports_inside_the_cli_handlers() -> None:
+    """The handlers' imports (inside functions) are found, and they reach the analysis layer."""
+    inside = [(imported, names) for imported, names, top in imports(MODULES["repro.cli"]) if not top]
+    assert ("repro.analysis", ["plots"]) in inside and ("repro.harness.listing", ["figure_lines"]) in inside
+    assert all(layer(_target(imported, n)) <= layer("repro.cli") for imported, names in inside for n in names)
+
+
 def test_module_level_imports_form_no_cycle() -> None:
     graph = {m: {t for imp, names, top in imports(p) if top for t in ([_target(imp, n) for n in names] or [imp])
                  if t in MODULES and t != m} for m, p in MODULES.items()}
