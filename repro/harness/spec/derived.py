@@ -1,7 +1,6 @@
 """Specs of kinds 'adaptation' and 'snapshots': they train nothing of their own but evaluate the
 policies of their `source` specs, so running one runs the sources' grids."""
 
-from pathlib import Path
 from typing import Annotated, Any, ClassVar, Literal, Self
 
 from pydantic import BeforeValidator, PrivateAttr, model_validator
@@ -47,11 +46,6 @@ class DerivedSpec(SpecFile):
     def with_sources(self, sources: tuple[CurvesSpec, ...]) -> Self:
         spec = self.model_copy()
         spec._sources = sources
-        return spec
-
-    def bound(self, path: Path, profile: str | None = None) -> Self:
-        spec = super().bound(path, profile)
-        spec._sources = self._sources
         return spec
 
     def runs(self, smoke: bool = False, seeds: int | None = None) -> list[RunSettings]:
