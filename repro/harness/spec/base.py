@@ -46,8 +46,11 @@ class SpecFile(Table):
         return None
 
     def bound(self, path: Path, profile: str | None = None) -> Self:
-        """This spec loaded from `path` under `profile` (default: its own, else literal)."""
+        """This spec loaded from `path` under `profile` (default: its own, else literal); a profile
+        other than literal must be one of profiles.toml's, which is validated here."""
         name = profile or self.profile or LITERAL
+        if name != LITERAL:
+            get_profile(name)
         spec = self.model_copy(update={"profile": name} if name == LITERAL else
                                {"profile": name, "title": f"{self.title} ({name} profile)"})
         spec._path, spec._figure = path, path.stem if name == LITERAL else f"{path.stem}_{name}"
