@@ -110,7 +110,7 @@ def _add_profile(parser: argparse.ArgumentParser) -> None:
 def _cmd_run(args: argparse.Namespace) -> int:
     from repro.analysis.derived import evaluate_derived
     from repro.harness.launch import launch
-    from repro.harness.selection import load_specs, named, select_runs
+    from repro.harness.selection import load_specs, select_runs
     from repro.harness.spec import expand
 
     if args.address is not None and args.backend != "ray":
@@ -135,8 +135,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                   backend_options=options, train=not args.no_train, retrain_elsewhere=args.retrain_elsewhere)
     if code in (0, 1):  # what is measured from the trained runs: of every finished one, cached or redone
         for spec in specs:
-            sources = [c for c in expand(spec, smoke=args.smoke, seeds=args.seeds) if named(c, args.only)]
-            for line in evaluate_derived(spec, sources, args.jobs):
+            for line in evaluate_derived(spec, args.smoke, args.seeds, args.only, args.jobs):
                 print(line, flush=True)
     return code
 

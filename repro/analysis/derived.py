@@ -7,7 +7,8 @@ from pathlib import Path
 
 from repro.analysis import adaptation
 from repro.harness.derived import DerivedResults
-from repro.harness.spec import Spec
+from repro.harness.selection import named
+from repro.harness.spec import Spec, expand
 from repro.settings import RunSettings
 
 
@@ -36,10 +37,13 @@ def measured_lines(spec: Spec, configs: list[RunSettings], command: str) -> list
             f"(`{command}` measures those of done runs)" for evaluator in evaluators(spec)]
 
 
-def evaluate_derived(spec: Spec, configs: list[RunSettings], jobs: int) -> Iterator[str]:
-    """Measure every derived result of `spec` for each finished source run in `configs` (cached
-    entries reused, stale ones redone), `jobs` source runs at a time; one line per source run."""
-    for evaluator in evaluators(spec):
+def evaluate_derived(spec: Spec, smoke: bool, seeds: int | None, patterns: list[str], jobs: int) -> Iterator[str]:
+    """Measure every derived result of `spec` for each finished source run it names (`--only`
+    patterns as `repro run` takes them; cached entries reused, stale ones redone), `jobs` source runs
+    at a time; one line per source run."""
+    found = evaluators(spec)
+    configs = [c for c in expand(spec, smoke=smoke, seeds=seeds) if named(c, patterns)] if found else []
+    for evaluator in found:
         for config, out in evaluator.evaluate_runs(configs, jobs):
             what = f"{evaluator.what} in {out}" if out is not None else \
                 "skipped: its training run is not done or has no policy.zip"
