@@ -74,6 +74,8 @@ def _what_decides(result: ClaimResult, most: int) -> str:
     for c in (c for c in result.checks if c.outcome == UNDECIDED):
         if "censored" in c.note:
             needs.append("longer runs")
+        elif "neither curve rises" in c.note:
+            needs.append("curves that rise (steps to a threshold)")
         elif c.estimate is None:
             needs.append("replays" if "replay" in c.note else "runs")
         elif c.interval is None:
