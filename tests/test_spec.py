@@ -137,6 +137,8 @@ BAD = {
                                        ["seeds_for[0]", "'gaits'", "'biped_stepping'", "allowed: biped_walk"]),
     "seeds_for k_b not in the spec": (("seeds = 2\n", 'seeds = 2\n\n[[seeds_for]]\nk_b = [0.3]\nseeds = 5\n'),
                                       ["seeds_for[0]", "'k_b'", "0.3", "allowed: 0.1, 0.5"]),
+    "seeds_for unknown profile": (("seeds = 2\n", 'seeds = 2\n\n[[seeds_for]]\nprofiles = ["adaptd"]\nseeds = 5\n'),
+                                  ["seeds_for[0]", "'profiles'", "'adaptd'", "allowed: literal, adapted"]),
     "seeds_for without seeds": (("seeds = 2\n", 'seeds = 2\n\n[[seeds_for]]\nmethods = ["INL"]\n'),
                                 ["seeds_for[0]", "missing required key 'seeds'"]),
     "seeds_for unknown key": (("seeds = 2\n", 'seeds = 2\n\n[[seeds_for]]\nmethod = ["INL"]\nseeds = 4\n'),
@@ -312,6 +314,16 @@ def test_seeds_for_gives_the_runs_it_selects_more_seeds_and_changes_no_run(tmp_p
     assert all(by_name[c.name] == c.to_dict() | {"figure": ""} for c in expand(plain))
     assert len(expand(more, seeds=1)) == 3  # --seeds N overrides every count
     assert [c.seed for c in expand(more, smoke=True)] == [0, 0, 0]  # [smoke] takes its own seeds
+
+
+def test_seeds_for_a_profile_adds_seeds_under_that_profile_only() -> None:
+    """fig5's extra INL and IML-RO seeds are the literal profile's: under `adapted` the same spec
+    expands to 3 seeds per curve."""
+    for profile, more in (("literal", 5), ("adapted", 3)):
+        seeds: dict[str, int] = {}
+        for config in expand(load_spec("fig5", profile)):
+            seeds[config.method] = seeds.get(config.method, 0) + 1
+        assert seeds == {"IML": 3, "IML-RO": more, "INL": more, "INL-RO": 3}, profile
 
 
 def test_run_config_round_trips_and_rejects_stale_dicts() -> None:

@@ -24,30 +24,32 @@ def test_align_interpolates_onto_the_common_span() -> None:
         stats.align([a, (np.array([20.0, 30.0]), np.array([1.0, 1.0]))])
 
 
-def test_bootstrap_ci_of_identical_values_is_a_point_and_one_seed_has_none() -> None:
+def test_t_interval_of_identical_values_is_a_point_and_one_seed_has_none() -> None:
     assert stats.mean_ci(np.array([3.0, 3.0, 3.0])) == (3.0, 3.0)
     assert stats.mean_ci(np.array([3.0])) is None
 
 
-def test_bootstrap_ci_of_two_values_spans_them() -> None:
-    # resampled means of {0, 1}: 0 (p 1/4), 0.5 (p 1/2), 1 (p 1/4): the 2.5% and 97.5% quantiles are 0 and 1
-    assert stats.mean_ci(np.array([0.0, 1.0])) == (0.0, 1.0)
+def test_t_interval_of_two_values_by_hand() -> None:
+    # {0, 1}: mean 0.5, sd 1/sqrt(2), se 0.5, t(0.975, 1 df) = 12.7062: 0.5 -+ 6.3531
+    low, high = stats.mean_ci(np.array([0.0, 1.0]))
+    assert (low, high) == pytest.approx((0.5 - 6.35310, 0.5 + 6.35310), abs=1e-4)
 
 
 def test_bootstrap_is_reproducible_and_brackets_the_mean() -> None:
     values = np.array([1.0, 4.0, 2.0, 8.0, 5.0])
-    first, again = stats.mean_ci(values), stats.mean_ci(values)
-    assert first == again
+    first = stats.stratified_bootstrap([values], lambda a: a.mean(axis=1)).tolist()
+    assert first == stats.stratified_bootstrap([values], lambda a: a.mean(axis=1)).tolist()
     low, high = first
     assert values.min() <= low < values.mean() < high <= values.max()
-    assert stats.stratified_bootstrap([values], lambda a: a.mean(axis=1), seed=1).tolist() != list(first)
+    assert stats.stratified_bootstrap([values], lambda a: a.mean(axis=1), seed=1).tolist() != first
 
 
-def test_curve_ci_is_pointwise() -> None:
+def test_curve_band_is_the_pointwise_t_interval() -> None:
     matrix = np.array([[1.0, 2.0, 3.0], [1.0, 2.0, 5.0]])
     low, high = stats.curve_ci(matrix)
     assert low[:2].tolist() == [1.0, 2.0] and high[:2].tolist() == [1.0, 2.0]
-    assert (low[2], high[2]) == (3.0, 5.0)
+    # column 3: mean 4, sd sqrt(2), se 1, t(0.975, 1 df) = 12.7062
+    assert (low[2], high[2]) == pytest.approx((4 - 12.7062, 4 + 12.7062), abs=1e-3)
     assert stats.curve_ci(matrix[:1]) is None
 
 

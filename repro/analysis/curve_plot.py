@@ -1,6 +1,6 @@
 """Training-curve figures (Figs. 5-9, kind 'curves'): per curve, each complete seed's reward per
 episode smoothed by a trailing moving average, interpolated onto a common grid of training steps,
-averaged over seeds with a stratified-bootstrap 95% CI as a shaded band; one panel per `[plot]
+averaged over seeds with the seed mean's 95% t interval as a shaded band; one panel per `[plot]
 panels` entry. Curve figures import no simulator, so they draw in seconds however busy the machine is.
 """
 
@@ -63,8 +63,8 @@ def curves_figure(spec: Spec, runs: FigureRuns) -> Any:
     ax.set_title(title(spec, smoke), fontsize=11, color="red" if smoke else "black")
     seeds = seed_counts([len(g.seeds) for g in runs.groups if g.seeds], "curve", "in legend order")
     note = footer(smoke, seeds, f"{runs.steps:,}", runs.commits, runs.missing, runs.made_with)
-    note += "\nshaded: 95% CI of the seed mean (stratified bootstrap over seeds, "
-    note += f"{stats.BOOTSTRAP_RESAMPLES} resamples); seeds aligned on a common step grid by linear interpolation"
+    note += "\nshaded: 95% t interval of the seed mean (Student's t over seeds); seeds aligned on a common step grid "
+    note += "by linear interpolation"
     fig.text(0.01, 0.01, note, fontsize=6.5, va="bottom", ha="left", color="red" if smoke else "0.3")
     inches = FIG_SIZE_IN[1] / height  # the title and the footer keep their size in inches
     fig.subplots_adjust(left=0.1, right=0.98, top=1.0 - 0.12 * inches, bottom=0.2 * inches, hspace=0.08)

@@ -22,22 +22,9 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import stats as sps
 
-from repro.analysis.stats import CI_LEVEL, Interval, stratified_bootstrap
+from repro.analysis.stats import CI_LEVEL, Interval, stratified_bootstrap, t_mean_ci
 
 IQM_TRIM = 0.25  # rliable: the mean of the middle 50% of the runs
-
-
-def t_mean_ci(values: np.ndarray, level: float = CI_LEVEL, axis: int = -1) -> np.ndarray:
-    """Student's t interval of the mean along `axis` (shape (2, ...): low, high). Seeds that all agree
-    give the point itself; fewer than 2 give nan."""
-    x = np.asarray(values, dtype=float)
-    mean, n = x.mean(axis=axis), x.shape[axis]
-    if n < 2:
-        return np.full((2, *np.shape(mean)), np.nan)
-    se = x.std(axis=axis, ddof=1) / np.sqrt(n)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        low, high = sps.t.interval(level, n - 1, loc=mean, scale=se)
-    return np.array([np.where(se == 0, mean, low), np.where(se == 0, mean, high)])
 
 
 def welch_ci(a: np.ndarray, b: np.ndarray, level: float = CI_LEVEL, axis: int = -1) -> np.ndarray:

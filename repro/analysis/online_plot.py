@@ -1,6 +1,6 @@
 """Online-learning figures (Fig. 16, kind 'online'): per task, the reward per episode against
 simulated minutes and what the robot did (mean yaw rate, forward distance per minute) with the falls,
-seed means with bootstrap CIs, and each measure's start -> end boxed (results.online_outcome).
+seed means with 95% t intervals, and each measure's start -> end boxed (results.online_outcome).
 """
 
 from pathlib import Path
@@ -54,8 +54,8 @@ def online_figure(spec: Spec, data: FigureOnline) -> Any:
     fig.suptitle(title(spec, smoke), fontsize=11, color="red" if smoke else "black")
     seeds = seed_counts([len(t.seeds) for t in data.tasks if t.seeds], "task", "left to right")
     note = footer(smoke, seeds, f"{data.minutes:.1f} simulated minutes", data.commits, data.missing, data.made_with)
-    note += (f"\ncurves: trailing mean of {data.window} episodes, mean over seeds; shaded: 95% CI of the seed mean "
-               f"(stratified bootstrap, {stats.BOOTSTRAP_RESAMPLES} resamples)\nboxed: seed means over the first and "
+    note += (f"\ncurves: trailing mean of {data.window} episodes, mean over seeds; shaded: 95% t interval of the seed mean"
+               "\nboxed: seed means over the first and "
                f"the last {stats.FINAL_FRACTION:.0%} of the simulated time [95% CI]; yaw rate and distance while the "
                "policy acts, distance along the initial heading")
     fig.text(0.01, 0.01, note, fontsize=6.5, va="bottom", ha="left", color="red" if smoke else "0.3")

@@ -1,18 +1,18 @@
 """The statistics behind the figures and the report, as small pure functions of numpy arrays.
 
-Seeds are few (3 in the specs). The figures' bands are a percentile bootstrap over seeds with a fixed
-RNG seed (the same caches always give the same figure); the report's verdicts rest on the t and Welch
-intervals of repro.analysis.intervals instead, which cover honestly at 3 seeds. Comparisons between curves resample each
-curve's seeds independently (a stratified bootstrap, as rliable recommends), never pairing seed 0
-of one method with seed 0 of another, since their seeds share nothing but a number.
-
-The bootstrap is scipy.stats.bootstrap (method "percentile", vectorized, one generator seeded by
-BOOTSTRAP_SEED).
+Seeds are few (3 in the specs). The figures' bands, the online outcomes' intervals and the report's
+verdicts rest on Student's t interval of the seed mean (`t_mean_ci`; Welch's for differences, in
+repro.analysis.intervals), which covers honestly at 3 seeds where a percentile bootstrap spans about
+the seeds' [min, max]. The stratified bootstrap (scipy.stats.bootstrap, method "percentile",
+vectorized, one generator seeded by BOOTSTRAP_SEED, each curve's seeds resampled on their own as
+rliable does) serves rliable's aggregates only: seed 0 of one method shares nothing with seed 0 of
+another but a number.
 """
 
 from collections.abc import Callable, Sequence
 
 import numpy as np
+from scipy import stats as sps
 from scipy.stats import bootstrap
 
 BOOTSTRAP_RESAMPLES = 2000
@@ -83,16 +83,33 @@ def stratified_bootstrap(
     return np.array(result.confidence_interval)
 
 
+def t_mean_ci(values: np.ndarray, level: float = CI_LEVEL, axis: int = -1) -> np.ndarray:
+    """Student's t interval of the mean along `axis` (shape (2, ...): low, high). Seeds that all agree
+    give the point itself; fewer than 2 give nan."""
+    x = np.asarray(values, dtype=float)
+    mean, n = x.mean(axis=axis), x.shape[axis]
+    if n < 2:
+        return np.full((2, *np.shape(mean)), np.nan)
+    se = x.std(axis=axis, ddof=1) / np.sqrt(n)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        low, high = sps.t.interval(level, n - 1, loc=mean, scale=se)
+    return np.array([np.where(se == 0, mean, low), np.where(se == 0, mean, high)])
+
+
 def mean_ci(values: np.ndarray) -> Interval | None:
-    """95% CI of the mean over seeds (values: one number per seed)."""
-    ci = stratified_bootstrap([values], lambda a: a.mean(axis=1))
-    return None if ci is None else (float(ci[0]), float(ci[1]))
+    """95% t interval of the mean over seeds (values: one number per seed); None for one seed."""
+    if len(values) < 2:
+        return None
+    low, high = t_mean_ci(values)
+    return float(low), float(high)
 
 
 def curve_ci(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """Pointwise 95% CI of the seed mean of aligned curves (seeds x grid), for the shaded band."""
-    ci = stratified_bootstrap([matrix], lambda a: a.mean(axis=1))
-    return None if ci is None else (ci[0], ci[1])
+    """Pointwise 95% t interval of the seed mean of aligned curves (seeds x grid), for the shaded band."""
+    if len(matrix) < 2:
+        return None
+    low, high = t_mean_ci(matrix, axis=0)
+    return low, high
 
 
 def steps_to_threshold(timesteps: np.ndarray, smoothed: np.ndarray, threshold: float) -> float | None:

@@ -28,7 +28,7 @@ from repro.harness.spec.fields import (
     gaits_of,
     some,
 )
-from repro.harness.spec.profiles import LITERAL
+from repro.harness.spec.profiles import LITERAL, load_profiles
 from repro.harness.spec.ppo import PPO_FILE, PpoOverrides, load_ppo_defaults, merge_ppo, one_update, short_of_one_update
 from repro.schema import Table
 from repro.settings import RunSettings
@@ -79,15 +79,17 @@ class SeedsFor(Table):
     k_b: Annotated[list[KbValue], some(K_B_LIST)] | None = None
     gaits: Annotated[list[Gait], some(gait_names_allowed)] | None = None
     variants: Annotated[list[str], some("a non-empty list of the spec's [variants.NAME] names")] | None = None
+    profiles: Annotated[list[str], some("a non-empty list of profile names (repro/data/profiles.toml)")] | None = None
     seeds: Seeds
 
-    def matches(self, method: str, k_b: float, gait: str, variant: str) -> bool:
+    def matches(self, method: str, k_b: float, gait: str, variant: str, profile: str) -> bool:
         """Whether a run is selected by every selector given (an IML run has no k_b: a k_b selector
         never selects it)."""
         return ((self.methods is None or method in self.methods)
                 and (self.k_b is None or (method not in IML_METHODS and k_b in self.k_b))
                 and (self.gaits is None or gait in self.gaits)
-                and (self.variants is None or variant in self.variants))
+                and (self.variants is None or variant in self.variants)
+                and (self.profiles is None or profile in self.profiles))
 
 
 class CurvesSpec(SpecFile):
@@ -158,16 +160,19 @@ class CurvesSpec(SpecFile):
         """Each selector of [[seeds_for]] names values of the spec's own grid: a typo selects nothing."""
         for i, table in enumerate(self.seeds_for):
             for key, given, own in (("methods", table.methods, self.methods), ("k_b", table.k_b, self.k_b),
-                                    ("gaits", table.gaits, self.gaits), ("variants", table.variants, list(self.variants))):
+                                    ("gaits", table.gaits, self.gaits), ("variants", table.variants, list(self.variants)),
+                                    ("profiles", table.profiles, list(load_profiles()))):
                 stray = [value for value in given or () if value not in own]
                 if stray:
                     raise ValueError(f"seeds_for[{i}]: key '{key}' has value {stray[0]!r}, which is not in the "
                                      f"spec's {key}; allowed: {', '.join(map(str, own)) or '(none: the spec has none)'}")
 
     def seed_count(self, method: str, k_b: float, gait: str, variant: str) -> int:
-        """How many seeds a full run of this curve trains: the largest count of the [[seeds_for]]
-        tables selecting it, else `seeds`."""
-        return max((t.seeds for t in self.seeds_for if t.matches(method, k_b, gait, variant)), default=self.seeds)
+        """How many seeds a full run of this curve trains under the spec's profile: the largest count of
+        the [[seeds_for]] tables selecting it, else `seeds`."""
+        profile = self.profile or LITERAL
+        return max((t.seeds for t in self.seeds_for if t.matches(method, k_b, gait, variant, profile)),
+                   default=self.seeds)
 
     def _check_full_steps(self, ppo: dict[str, Any], variants: dict[str, tuple[dict[str, Any], dict[str, Any]]]) -> None:
         """Full-length runs of fewer steps than one PPO update are refused when they are asked for, not
