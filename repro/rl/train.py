@@ -376,7 +376,7 @@ def check_finite(model: InstructionPPO) -> None:
     for name, tensor in model.policy.state_dict().items():
         if not torch.isfinite(tensor).all():
             raise TrainingDiverged(f"non-finite values in network parameter '{name}'", model.num_timesteps)
-    log_std = float(model.policy.log_std.max())
+    log_std = float(model.policy.log_std.detach().max())
     if log_std > LOG_STD_LIMIT:
         raise TrainingDiverged(f"exploration blew up: log_std = {log_std:.2f} > {LOG_STD_LIMIT:g} (std {math.exp(log_std):.3g} "
                                "on actions in [-1, 1]) after the update", model.num_timesteps)
