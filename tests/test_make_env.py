@@ -44,7 +44,8 @@ def _policy_spaces(policy: Path) -> tuple[tuple[int, ...], tuple[int, ...]]:
 
 
 def test_every_committed_runs_env_observes_and_acts_as_its_policy() -> None:
-    """235 runs share 68 envs (about 2 s to build them all, 4 s to read the 78 policies' spaces)."""
+    """Each distinct env of the committed runs is built once (a few dozen for some 250 runs; seconds)
+    and checked against the spaces of every policy.zip that runs on it."""
     runs = _committed_runs()
     assert len(runs) >= 200, f"only {len(runs)} run folders under {RESULTS}"
     shapes = {}
