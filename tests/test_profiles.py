@@ -14,6 +14,9 @@ TRIAL = """
 [literal]
 description = "the paper as written"
 
+[adapted]
+description = "named by the specs' [[seeds_for]] tables, so it must exist"
+
 [trial]
 description = "IML centred on the reset pose, the walk's balance without yaw"
 action_origin = "reset_pose"
@@ -38,7 +41,10 @@ def test_the_shipped_profiles_start_with_the_literal_one() -> None:
 def test_a_profile_changes_only_what_it_declares_and_shares_the_rest_by_key(trial_profile: Path) -> None:
     literal, trial = expand(load_spec("fig5")), expand(load_spec("fig5", "trial"))
     assert load_spec("fig5", "trial").figure == "fig5_trial" and "(trial profile)" in load_spec("fig5", "trial").title
-    for plain, changed in zip(literal, trial):
+    by_name = {c.name: c for c in literal}  # the literal figure may give some curves more seeds ([[seeds_for]])
+    assert len(trial) == 12 and {c.name for c in trial} <= set(by_name)
+    for changed in trial:
+        plain = by_name[changed.name]
         assert changed.figure == "fig5_trial" and changed.profile == "trial" and changed.name == plain.name
         assert run_dir(changed).parent.name == "fig5_trial"
         if plain.method.startswith("IML"):

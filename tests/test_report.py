@@ -401,7 +401,8 @@ def test_each_profile_with_runs_gets_its_own_verdicts(tmp_path: Path, monkeypatc
 
     profiles = tmp_path / "profiles.toml"
     profiles.write_text('[literal]\ndescription = "the paper"\n\n[trial]\ndescription = "IML at the reset pose"\n'
-                        'action_origin = "reset_pose"\n\n[unused]\ndescription = "never run"\n')
+                        'action_origin = "reset_pose"\n\n[unused]\ndescription = "never run"\n\n'
+                        '[adapted]\ndescription = "named by the specs\' [[seeds_for]]"\n')
     monkeypatch.setattr(profiles_module, "PROFILES_FILE", profiles)
     for figure in ("fig5", "fig6"):
         write_curves(figure, stepping(fail=False))
