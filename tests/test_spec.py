@@ -204,7 +204,7 @@ def test_every_study_spec_is_valid_and_expands(study: str) -> None:
 
 @pytest.mark.parametrize(
     ("figure", "runs"),
-    [("fig5", 4 * 3), ("fig6", 4 * 3), ("fig7", 6 * 3), ("fig8", 5 * 3), ("fig9", 4 * 3),
+    [("fig5", 3 + 5 + 5 + 8), ("fig6", 4 * 3), ("fig7", 6 * 3), ("fig8", 5 * 3), ("fig9", 4 * 3),
      ("fig10", 5 * 3), ("fig11", 4 * 3), ("fig12", 9 * 3)],
 )
 def test_grid_sizes(figure: str, runs: int) -> None:
@@ -216,7 +216,8 @@ def test_grid_sizes(figure: str, runs: int) -> None:
 def test_fig5_methods_and_k_b() -> None:
     configs = expand(load_spec("fig5"))
     by_method = {m: [c for c in configs if c.method == m] for m in ("IML", "IML-RO", "INL", "INL-RO")}
-    assert all(len(v) == 3 for v in by_method.values())
+    # 3 seeds, and more where the report's estimate said they would decide a check ([[seeds_for]])
+    assert {m: len(v) for m, v in by_method.items()} == {"IML": 3, "IML-RO": 5, "INL": 5, "INL-RO": 8}
     assert {c.k_b for c in by_method["IML"] + by_method["IML-RO"]} == {1.0}
     assert {c.k_b for c in by_method["INL"] + by_method["INL-RO"]} == {0.5}
     assert {c.reward for c in configs} == {"stepping"}
@@ -317,13 +318,13 @@ def test_seeds_for_gives_the_runs_it_selects_more_seeds_and_changes_no_run(tmp_p
 
 
 def test_seeds_for_a_profile_adds_seeds_under_that_profile_only() -> None:
-    """fig5's extra INL and IML-RO seeds are the literal profile's: under `adapted` the same spec
-    expands to 3 seeds per curve."""
-    for profile, more in (("literal", 5), ("adapted", 3)):
+    """fig5's extra seeds are the literal profile's: under `adapted` the same spec expands to 3 seeds
+    per curve."""
+    for profile, counts in (("literal", (5, 5, 8)), ("adapted", (3, 3, 3))):
         seeds: dict[str, int] = {}
         for config in expand(load_spec("fig5", profile)):
             seeds[config.method] = seeds.get(config.method, 0) + 1
-        assert seeds == {"IML": 3, "IML-RO": more, "INL": more, "INL-RO": 3}, profile
+        assert seeds == {"IML": 3, **dict(zip(("IML-RO", "INL", "INL-RO"), counts))}, profile
 
 
 def test_run_config_round_trips_and_rejects_stale_dicts() -> None:
