@@ -166,7 +166,7 @@ def test_every_committed_run_of_the_current_behaviour_is_a_cache_hit_on_a_fresh_
             assert folder.name.endswith(run_key(config)[:12]) and record["key"] == run_key(config), folder
     listed = repro("list", "fig5", "fig6", "fig7", results=committed).stdout
     assert [line.split(":")[1].strip() for line in listed.splitlines() if " runs: " in line] == \
-        ["12 done", "12 done", "18 done"], listed
+        ["21 done", "12 done", "18 done"], listed
 
 
 def test_a_run_keyed_before_behaviour_versions_is_stale_with_that_reason(tmp_path: Path, repro) -> None:
