@@ -60,7 +60,8 @@ def rises(curve: Curve) -> bool:
 def _values(quantity: str, a: Curve, b: Curve, fraction: float) -> tuple[np.ndarray, np.ndarray, int, int, str]:
     if quantity == "steps":
         # b's own threshold; a b that never rises reaches no reward above its start: then a's threshold
-        owner = b if rises(b) or not rises(a) else a
+        # (the callers judge no steps where neither rises)
+        owner = b if rises(b) else a
         threshold = own_threshold(owner, fraction)
         (sa, ca), (sb, cb) = steps_to(a, threshold), steps_to(b, threshold)
         return sa, sb, ca, cb, f"steps to {owner.group.label}'s own threshold {_num(threshold)}"
